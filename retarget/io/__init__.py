@@ -1,0 +1,84 @@
+"""Readers and writers, one module per format; these functions pick the module from the file itself."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..errors import InputError
+from ..motion import Motion
+from ..notation import Score
+from .atomic import atomic_write_text
+
+SCORE_FORMATS = ("retarget", "labaneditor", "gesturebot")
+
+
+def read_capture(path: str | Path, **options) -> Motion:
+    """Read a capture (.csv Kinect v2, .bvh, .npz Motion) into a Motion."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("no such file", path=path)
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        from . import kinect_csv
+        return kinect_csv.read(path, **options)
+    if suffix == ".bvh":
+        from . import bvh
+        return bvh.read(path, **options)
+    if suffix == ".npz":
+        return Motion.load(path)
+    raise InputError(f"unknown capture format '{suffix}' (expected .csv, .bvh or .npz)", path=path)
+
+
+def _score_module(fmt: str):
+    """The io module of a score format name."""
+    if fmt == "retarget":
+        from . import score_json as module
+    elif fmt == "labaneditor":
+        from . import labaneditor as module
+    elif fmt == "gesturebot":
+        from . import gesturebot as module
+    else:
+        raise InputError(f"unknown score format '{fmt}' (expected one of {', '.join(SCORE_FORMATS)})")
+    return module
+
+
+def detect_score_format(data: object) -> str:
+    """Which score format a parsed JSON document is: retarget, labaneditor or gesturebot."""
+    if isinstance(data, dict) and data.get("format") == "retarget.score":
+        return "retarget"
+    if isinstance(data, list):
+        return "gesturebot"
+    if isinstance(data, dict) and len(data) == 1 and isinstance(next(iter(data.values())), dict):
+        return "labaneditor"
+    raise ValueError("not a retarget, LabanEditor or gestureBot score")
+
+
+def read_score(path: str | Path) -> Score:
+    """Read a score in any supported format, detected from its content."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("no such file", path=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read ({exc})", path=path) from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not valid JSON ({exc.msg})", path=path, line=exc.lineno) from None
+    try:
+        fmt = detect_score_format(data)
+    except ValueError as exc:
+        raise InputError(str(exc), path=path) from None
+    return _score_module(fmt).parse(data, path)
+
+
+def score_to_text(score: Score, fmt: str = "retarget") -> str:
+    """Serialise a score in the given format."""
+    return _score_module(fmt).dumps(score)
+
+
+def write_score(score: Score, path: str | Path, fmt: str = "retarget") -> None:
+    """Write a score atomically in the given format."""
+    atomic_write_text(path, score_to_text(score, fmt))

@@ -1,0 +1,105 @@
+"""Motion: the one in-memory form of every capture (Kinect, BVH, synthetic), in the source's own coordinates."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+# Canonical body joints (Kinect v2 JointType order, snake_case). Readers map their own names onto these.
+KINECT_JOINTS: tuple[str, ...] = (
+    "spine_base", "spine_mid", "neck", "head",
+    "shoulder_left", "elbow_left", "wrist_left", "hand_left",
+    "shoulder_right", "elbow_right", "wrist_right", "hand_right",
+    "hip_left", "knee_left", "ankle_left", "foot_left",
+    "hip_right", "knee_right", "ankle_right", "foot_right",
+    "spine_shoulder", "hand_tip_left", "thumb_left", "hand_tip_right", "thumb_right",
+)
+
+UP_AXES = ("x", "y", "z")
+
+
+@dataclass
+class Motion:
+    """Joint positions over time.
+
+    positions: [T, J, 3] metres in the source's coordinates; times: [T] seconds, increasing;
+    confidence: [T, J] in [0, 1] (Kinect: tracked 1.0, inferred 0.5, not tracked 0.0);
+    joints: J canonical joint names (see KINECT_JOINTS); up_axis: the source's up axis.
+    """
+
+    positions: np.ndarray
+    times: np.ndarray
+    joints: list[str]
+    confidence: np.ndarray | None = None
+    up_axis: str = "y"
+    source: str = ""
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.positions = np.asarray(self.positions, dtype=float)
+        self.times = np.asarray(self.times, dtype=float)
+        self.joints = list(self.joints)
+        t, j = self.positions.shape[:2] if self.positions.ndim == 3 else (0, 0)
+        if self.positions.ndim != 3 or self.positions.shape[2] != 3:
+            raise ValueError(f"positions must be [T, J, 3], got {self.positions.shape}")
+        if self.times.shape != (t,):
+            raise ValueError(f"times must be [{t}], got {self.times.shape}")
+        if len(self.joints) != j:
+            raise ValueError(f"{j} joints in positions but {len(self.joints)} names")
+        if self.confidence is None:
+            self.confidence = np.ones((t, j))
+        self.confidence = np.asarray(self.confidence, dtype=float)
+        if self.confidence.shape != (t, j):
+            raise ValueError(f"confidence must be [{t}, {j}], got {self.confidence.shape}")
+        if self.up_axis not in UP_AXES:
+            raise ValueError(f"up_axis must be one of {UP_AXES}, got {self.up_axis!r}")
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames T."""
+        return self.positions.shape[0]
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the first to the last frame."""
+        return float(self.times[-1] - self.times[0]) if self.n_frames else 0.0
+
+    def has(self, joint: str) -> bool:
+        """Whether the capture has this canonical joint."""
+        return joint in self.joints
+
+    def index(self, joint: str) -> int:
+        """Column of a canonical joint; a clear error if the capture lacks it."""
+        try:
+            return self.joints.index(joint)
+        except ValueError:
+            raise InputError(f"capture has no joint '{joint}' (it has: {', '.join(self.joints)})",
+                             path=self.source or None) from None
+
+    def joint(self, joint: str) -> np.ndarray:
+        """[T, 3] track of one joint."""
+        return self.positions[:, self.index(joint), :]
+
+    def save(self, path: str | Path) -> None:
+        """Save as .npz (atomically)."""
+        from .io.atomic import atomic_open
+
+        with atomic_open(path, "wb") as handle:
+            np.savez_compressed(handle, positions=self.positions, times=self.times,
+                                confidence=self.confidence, joints=np.array(self.joints),
+                                up_axis=np.array(self.up_axis), source=np.array(self.source))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Motion":
+        """Load a Motion saved with `save`."""
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                return cls(positions=data["positions"], times=data["times"],
+                           confidence=data["confidence"], joints=[str(j) for j in data["joints"]],
+                           up_axis=str(data["up_axis"]), source=str(path))
+        except (OSError, KeyError, ValueError) as exc:
+            raise InputError(f"not a retarget motion file ({exc})", path=path) from None

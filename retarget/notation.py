@@ -1,0 +1,175 @@
+"""Labanotation: directions, levels, symbols, the body frame, and the Score (one column per body part)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+
+class Direction(str, Enum):
+    """The nine Labanotation directions (snake_case Labanotation words)."""
+
+    PLACE = "place"
+    FORWARD = "forward"
+    LEFT_FORWARD = "left_forward"
+    LEFT = "left"
+    LEFT_BACKWARD = "left_backward"
+    BACKWARD = "backward"
+    RIGHT_BACKWARD = "right_backward"
+    RIGHT = "right"
+    RIGHT_FORWARD = "right_forward"
+
+
+class Level(str, Enum):
+    """The three levels."""
+
+    HIGH = "high"
+    MIDDLE = "middle"
+    LOW = "low"
+
+
+# Azimuth of each horizontal direction in degrees from forward, +90 = left.
+AZIMUTH_DEG: dict[Direction, float] = {
+    Direction.FORWARD: 0.0, Direction.LEFT_FORWARD: 45.0, Direction.LEFT: 90.0,
+    Direction.LEFT_BACKWARD: 135.0, Direction.BACKWARD: 180.0, Direction.RIGHT_BACKWARD: -135.0,
+    Direction.RIGHT: -90.0, Direction.RIGHT_FORWARD: -45.0,
+}
+# Polar angle from up of each level's centre (degrees).
+POLAR_DEG: dict[Level, float] = {Level.HIGH: 45.0, Level.MIDDLE: 90.0, Level.LOW: 135.0}
+_BY_SECTOR = [Direction.FORWARD, Direction.LEFT_FORWARD, Direction.LEFT, Direction.LEFT_BACKWARD,
+              Direction.BACKWARD, Direction.RIGHT_BACKWARD, Direction.RIGHT, Direction.RIGHT_FORWARD]
+
+
+@dataclass(frozen=True)
+class Symbol:
+    """One Labanotation cell: a direction and a level."""
+
+    direction: Direction
+    level: Level
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "direction", Direction(self.direction))
+        object.__setattr__(self, "level", Level(self.level))
+
+    def angles_deg(self) -> tuple[float, float]:
+        """(polar from up, azimuth from forward) of the cell's centre in degrees."""
+        if self.direction is Direction.PLACE:
+            # place high points up; place low (and place middle, which a limb cannot hold) points down.
+            return (0.0 if self.level is Level.HIGH else 180.0), 0.0
+        return POLAR_DEG[self.level], AZIMUTH_DEG[self.direction]
+
+    def vector(self) -> np.ndarray:
+        """Unit vector of the cell's centre in the body frame (x forward, y left, z up)."""
+        theta, phi = np.radians(self.angles_deg())
+        return np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+
+    @classmethod
+    def from_vector(cls, v: np.ndarray) -> "Symbol":
+        """The cell a body-frame direction falls in (DESIGN.md's bins)."""
+        return symbols_from_vectors(np.asarray(v, dtype=float)[None, :])[0]
+
+    def __str__(self) -> str:
+        return f"{self.direction.value}/{self.level.value}"
+
+
+def cell_indices(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised binning of [N, 3] body-frame directions: (sector 0-7 or -1 for place, level 0 high/1 middle/2 low)."""
+    v = np.asarray(vectors, dtype=float)
+    norm = np.linalg.norm(v, axis=-1)
+    theta = np.degrees(np.arccos(np.clip(v[..., 2] / np.where(norm > 0, norm, 1.0), -1.0, 1.0)))
+    phi = np.degrees(np.arctan2(v[..., 1], v[..., 0]))
+    sector = np.round(phi / 45.0).astype(int) % 8
+    level = np.where(theta < 67.5, 0, np.where(theta < 112.5, 1, 2))
+    place = (theta < 22.5) | (theta >= 157.5)
+    return np.where(place, -1, sector), level
+
+
+def symbols_from_vectors(vectors: np.ndarray) -> list[Symbol]:
+    """Cells of [N, 3] body-frame directions."""
+    sectors, levels = cell_indices(vectors)
+    lv = [Level.HIGH, Level.MIDDLE, Level.LOW]
+    return [Symbol(Direction.PLACE if s < 0 else _BY_SECTOR[s], lv[l]) for s, l in zip(sectors, levels)]
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle between two vectors in degrees."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    c = np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b))
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+# Canonical body parts. Direction parts map to a segment (parent joint -> child joint, canonical names).
+SEGMENTS: dict[str, tuple[str, str]] = {
+    "right_upper_arm": ("shoulder_right", "elbow_right"),
+    "right_forearm": ("elbow_right", "wrist_right"),
+    "right_hand": ("wrist_right", "hand_tip_right"),
+    "left_upper_arm": ("shoulder_left", "elbow_left"),
+    "left_forearm": ("elbow_left", "wrist_left"),
+    "left_hand": ("wrist_left", "hand_tip_left"),
+    "head": ("neck", "head"),
+}
+ROTATION_PARTS: tuple[str, ...] = ("torso",)
+PARTS: tuple[str, ...] = tuple(SEGMENTS) + ROTATION_PARTS
+
+
+def body_frames(shoulder_left: np.ndarray, shoulder_right: np.ndarray, spine_base: np.ndarray,
+                spine_top: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame body frames from the skeleton itself: (origin [T,3], R [T,3,3] with columns x fwd, y left, z up).
+
+    y points from the right shoulder to the left; z is the spine's up direction made orthogonal to y;
+    x = y x z points out of the chest. The origin is midway between the shoulders.
+    """
+    y = shoulder_left - shoulder_right
+    y = y / np.linalg.norm(y, axis=-1, keepdims=True)
+    up = spine_top - spine_base
+    z = up - np.sum(up * y, axis=-1, keepdims=True) * y
+    z = z / np.linalg.norm(z, axis=-1, keepdims=True)
+    x = np.cross(y, z)
+    return 0.5 * (shoulder_left + shoulder_right), np.stack([x, y, z], axis=-1)
+
+
+@dataclass
+class Entry:
+    """One state of one part: reached at `end` (the task's end), left the previous state at `start`.
+
+    Direction parts carry a symbol; rotation parts (torso) carry rotation_deg (+ = turn to the left).
+    """
+
+    start: float
+    end: float
+    symbol: Symbol | None = None
+    rotation_deg: float | None = None
+
+
+@dataclass
+class Score:
+    """A Labanotation score: each body part its own column and timeline, plus metadata."""
+
+    parts: dict[str, list[Entry]] = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+
+    def states(self, part: str) -> list[Symbol | float | None]:
+        """The sequence of states of a part (symbols, or rotation degrees for torso)."""
+        return [e.symbol if e.symbol is not None else e.rotation_deg for e in self.parts.get(part, [])]
+
+    def times(self) -> list[float]:
+        """Sorted distinct times at which any part reaches a state."""
+        return sorted({e.end for entries in self.parts.values() for e in entries})
+
+    def state_at(self, part: str, t: float) -> Entry | None:
+        """The latest entry of `part` reached at or before time t (None before its first)."""
+        current = None
+        for e in self.parts.get(part, []):
+            if e.end <= t + 1e-9:
+                current = e
+            else:
+                break
+        return current
+
+    @property
+    def duration(self) -> float:
+        """Time of the last state."""
+        return max((e.end for entries in self.parts.values() for e in entries), default=0.0)
