@@ -36,6 +36,27 @@ COMMANDS: list = []  # each section below appends its _add_<command> functions, 
 # --- demo and bench ---
 
 
+def _add_bench(sub) -> None:
+    """retarget bench [NAME [ARGS...]]: list or run the benchmarks in problems/."""
+    p = sub.add_parser("bench", help="list or run a benchmark from problems/")
+    p.add_argument("name", nargs="?", help="benchmark to run (omit to list them)")
+    p.add_argument("args", nargs=argparse.REMAINDER, help="arguments passed to the benchmark")
+    p.set_defaults(func=_run_bench)
+
+
+def _run_bench(args) -> int:
+    from . import bench
+
+    if args.name is None:
+        for name in bench.available():
+            print(name)
+        return 0
+    return bench.run(args.name, args.args)
+
+
+COMMANDS.append(_add_bench)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit status."""
     parser = build_parser()

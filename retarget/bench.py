@@ -1,0 +1,30 @@
+"""`retarget bench`: find and run the benchmark problems in the repository's problems/ folder."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+from .errors import RetargetError
+
+PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
+
+
+def available() -> list[str]:
+    """Names of the benchmarks (problems/<name>.py files with a main)."""
+    if not PROBLEMS_DIR.is_dir():
+        return []
+    return sorted(p.stem for p in PROBLEMS_DIR.glob("*.py") if not p.name.startswith("_"))
+
+
+def run(name: str, argv: list[str]) -> int:
+    """Run one benchmark's main(argv); its report goes to stdout."""
+    names = available()
+    if name not in names:
+        known = ", ".join(names) if names else (
+            "none" if PROBLEMS_DIR.is_dir() else f"none (no {PROBLEMS_DIR}; run from a source checkout)")
+        raise RetargetError(f"unknown benchmark '{name}' (known: {known})")
+    spec = importlib.util.spec_from_file_location(f"problems.{name}", PROBLEMS_DIR / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return int(module.main(argv) or 0)
