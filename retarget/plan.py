@@ -4,13 +4,21 @@ from __future__ import annotations
 
 import csv
 import io
-from dataclasses import dataclass
+import logging
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
+import ruckig
 
-from .errors import InputError
+from .decode import KeyPoses
+from .errors import InputError, RetargetError
 from .io.atomic import atomic_open, atomic_write_text
+from .notation import Symbol
+from .robot import JointLimits
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass
@@ -87,3 +95,361 @@ class Trajectory:
             bad = int(np.argmax(np.diff(data[:, 0]) <= 0)) + 3
             raise InputError("times must increase", path=path, line=bad)
         return cls(names, data[:, 0], data[:, 1:])
+
+
+METHODS = ("ruckig", "linear", "cubic")
+_EPS_T = 1e-9          # s: durations closer than this to the wanted one are not a stretch
+_PASS_SCALES = (1.0, 0.5, 0.25, 0.0)   # tried fractions of a knot's pass-through velocity, 0 = stop there
+
+# A direction decoder for via poses: (part -> unit body-frame direction, warm-start q) -> q over the key poses' joints.
+ViaDecoder = Callable[[Mapping[str, np.ndarray], np.ndarray], np.ndarray]
+
+
+@dataclass
+class PlanResult:
+    """A planned trajectory and how its timing differs from the score's.
+
+    stretches: (segment index, wanted s, got s) for every segment the limits made longer;
+    key_times: when each key pose is reached on the trajectory (score times shifted by earlier stretches);
+    guided: segments shaped through a motion-dictionary path.
+    """
+
+    trajectory: Trajectory
+    stretches: list[tuple[int, float, float]]
+    key_times: np.ndarray
+    guided: list[int] = field(default_factory=list)
+
+
+@dataclass
+class _Pieces:
+    """Piecewise-cubic joint motion: per joint, phase start times [n, P] (absolute) and p/v/a/j at each start."""
+
+    bounds: list[np.ndarray] = field(default_factory=list)
+    coeffs: list[np.ndarray] = field(default_factory=list)   # each [4, n, k]: p, v, a, j
+
+    def add(self, start: float, duration: float, bounds: np.ndarray, coeffs: np.ndarray) -> None:
+        """Append one piece; local phase starts are clipped to its duration so joints stay ordered."""
+        self.bounds.append(start + np.minimum(bounds, duration))
+        self.coeffs.append(coeffs)
+
+    def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, dq, ddq [N, n] at the given times (after the last piece the final state holds)."""
+        bounds = np.concatenate(self.bounds, axis=1)
+        p, v, a, j = np.concatenate(self.coeffs, axis=2)
+        n = bounds.shape[0]
+        q, dq, ddq = (np.empty((len(times), n)) for _ in range(3))
+        for d in range(n):
+            idx = np.clip(np.searchsorted(bounds[d], times, side="right") - 1, 0, bounds.shape[1] - 1)
+            dt = times - bounds[d, idx]
+            jd, ad, vd = j[d, idx], a[d, idx], v[d, idx]
+            q[:, d] = p[d, idx] + dt * (vd + dt * (ad / 2.0 + dt * jd / 6.0))
+            dq[:, d] = vd + dt * (ad + dt * jd / 2.0)
+            ddq[:, d] = ad + dt * jd
+        return q, dq, ddq
+
+
+@dataclass
+class _Limits:
+    """Limits ordered like the key poses' joints."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    jerk: np.ndarray
+
+
+def _ordered_limits(names: Sequence[str], limits: JointLimits) -> _Limits:
+    """The limits of `names`, in that order; a joint without limits or a non-positive limit is an input error."""
+    index = {name: i for i, name in enumerate(limits.names)}
+    missing = [name for name in names if name not in index]
+    if missing:
+        raise InputError(f"no limits for joint(s) {', '.join(missing)}", field="joint_names")
+    order = np.array([index[name] for name in names], dtype=int)
+    out = _Limits(*(np.asarray(getattr(limits, key), float)[order]
+                    for key in ("lower", "upper", "velocity", "acceleration", "jerk")))
+    for key in ("velocity", "acceleration", "jerk"):
+        value = getattr(out, key)
+        if not np.all(np.isfinite(value) & (value > 0)):
+            bad = names[int(np.argmax(~(np.isfinite(value) & (value > 0))))]
+            raise InputError(f"{key} limit of joint {bad} must be positive and finite", field=f"limits.{key}")
+    return out
+
+
+def _checked_keyposes(keyposes: KeyPoses, lim: _Limits) -> np.ndarray:
+    """The key poses' q, refused if not finite or outside the position limits (rounding is clamped)."""
+    q, times = keyposes.q, keyposes.times
+    if len(times) == 0:
+        raise InputError("no key poses to plan between", field="keyposes")
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(times))):
+        k = int(np.argmax(~(np.all(np.isfinite(q), axis=1) & np.isfinite(times))))
+        raise InputError("NaN or infinite value", field=f"keyposes[{k}]")
+    if np.any(np.diff(times) < 0):
+        raise InputError("key pose times must not decrease", field="keyposes.time")
+    outside = (q < lim.lower - 1e-9) | (q > lim.upper + 1e-9)
+    if outside.any():
+        k, d = np.argwhere(outside)[0]
+        raise InputError(f"joint {keyposes.joint_names[d]} = {q[k, d]:.6g} rad is outside its limits "
+                         f"[{lim.lower[d]:.6g}, {lim.upper[d]:.6g}]", field=f"keyposes[{k}].q")
+    return np.clip(q, lim.lower, lim.upper)
+
+
+@dataclass
+class _Waypoints:
+    """What the chain passes through: q [W, n], wanted durations [W-1], whether to stop at each, segment of each span."""
+
+    q: np.ndarray
+    wanted: np.ndarray
+    stop: np.ndarray
+    segment: np.ndarray
+
+
+def _knot_velocities(wp: _Waypoints, lim: _Limits) -> np.ndarray:
+    """Pass-through velocities from the neighbouring spans: harmonic mean of equal-signed slopes, else 0."""
+    vel = np.zeros_like(wp.q)
+    if len(wp.q) < 3:
+        return vel
+    dq = np.diff(wp.q, axis=0)
+    span = np.where(wp.wanted > _EPS_T, wp.wanted, np.inf)[:, None]
+    slope = dq / span
+    before, after = slope[:-1], slope[1:]
+    same = before * after > 0
+    harmonic = np.where(same, 2.0 * before * after / np.where(same, before + after, 1.0), 0.0)
+    vel[1:-1] = np.clip(harmonic, -lim.velocity, lim.velocity)
+    vel[wp.stop] = 0.0
+    return vel
+
+
+class _RuckigChain:
+    """Point-to-point Ruckig segments (never intermediate_positions, which calls a remote service)."""
+
+    def __init__(self, lim: _Limits) -> None:
+        n = len(lim.lower)
+        self.lim = lim
+        self.otg = ruckig.Ruckig(n)
+        self.inp = ruckig.InputParameter(n)
+        self.inp.max_velocity = lim.velocity.tolist()
+        self.inp.max_acceleration = lim.acceleration.tolist()
+        self.inp.max_jerk = lim.jerk.tolist()
+        self.inp.current_acceleration = [0.0] * n
+        self.inp.target_acceleration = [0.0] * n
+        self.traj = ruckig.Trajectory(n)
+        self.probe = ruckig.Trajectory(n)
+
+    def solve(self, q0: np.ndarray, v0: np.ndarray, q1: np.ndarray, v1: np.ndarray, wanted: float,
+              out: "ruckig.Trajectory") -> float:
+        """Compute one segment into `out` taking at least `wanted` s; returns its duration."""
+        inp = self.inp
+        inp.current_position, inp.current_velocity = q0.tolist(), v0.tolist()
+        inp.target_position, inp.target_velocity = q1.tolist(), v1.tolist()
+        inp.minimum_duration = max(float(wanted), 0.0)
+        result = self.otg.calculate(inp, out)
+        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+            raise RetargetError(f"Ruckig could not plan a segment ({result})")
+        return float(out.duration)
+
+    def within(self, wanted: float, duration: float, out: "ruckig.Trajectory") -> bool:
+        """Whether a segment keeps its wanted time and stays inside the position limits."""
+        if duration > wanted + _EPS_T:
+            return False
+        extrema = out.position_extrema
+        return all(lo - 1e-12 <= b.min and b.max <= hi + 1e-12
+                   for b, lo, hi in zip(extrema, self.lim.lower, self.lim.upper))
+
+    def pieces(self, start: float, duration: float, out: "ruckig.Trajectory") -> tuple[np.ndarray, np.ndarray]:
+        """The segment's phases as (local phase starts [n, 8], coefficients [4, n, 8]); phase 7 holds the end state."""
+        profiles = out.profiles[0]
+        bounds = np.zeros((len(profiles), 8))
+        bounds[:, 1:] = np.cumsum([pr.t for pr in profiles], axis=1)
+        coeffs = np.zeros((4, len(profiles), 8))
+        coeffs[0] = [pr.p for pr in profiles]
+        coeffs[1] = [pr.v for pr in profiles]
+        coeffs[2] = [pr.a for pr in profiles]
+        coeffs[3, :, :7] = [pr.j for pr in profiles]
+        return bounds, coeffs
+
+    def run(self, wp: _Waypoints, pieces: _Pieces, t0: float) -> np.ndarray:
+        """Chain all spans; pass-through knots get the largest tried velocity that keeps time and limits."""
+        target = _knot_velocities(wp, self.lim)
+        n_spans = len(wp.wanted)
+        durations = np.zeros(n_spans)
+        v_start = np.zeros(len(self.lim.lower))
+        t = t0
+        for s in range(n_spans):
+            q0, q1 = wp.q[s], wp.q[s + 1]
+            last = s + 1 == n_spans
+            chosen = None
+            for scale in (_PASS_SCALES if np.any(target[s + 1]) else (0.0,)):
+                v_end = target[s + 1] * scale
+                duration = self.solve(q0, v_start, q1, v_end, wp.wanted[s], self.traj)
+                if scale == 0.0:
+                    chosen = v_end
+                    break
+                if not self.within(wp.wanted[s], duration, self.traj):
+                    continue
+                # Look ahead: from this end state the next span must still be able to stop in time and limits.
+                if not last:
+                    ahead = self.solve(q1, v_end, wp.q[s + 2], np.zeros_like(v_end), wp.wanted[s + 1], self.probe)
+                    if not self.within(wp.wanted[s + 1], ahead, self.probe):
+                        continue
+                chosen = v_end
+                break
+            bounds, coeffs = self.pieces(t, duration, self.traj)
+            pieces.add(t, duration, bounds, coeffs)
+            durations[s] = duration
+            t += duration
+            v_start = chosen
+        return durations
+
+
+def _polynomial_spans(wp: _Waypoints, lim: _Limits, pieces: _Pieces, t0: float, method: str) -> np.ndarray:
+    """Linear (velocity-limited) or rest-to-rest cubic (velocity- and acceleration-limited) spans."""
+    durations = np.zeros(len(wp.wanted))
+    t = t0
+    for s, wanted in enumerate(wp.wanted):
+        q0, q1 = wp.q[s], wp.q[s + 1]
+        delta = q1 - q0
+        dist = np.abs(delta)
+        if method == "linear":
+            need = float(np.max(dist / lim.velocity))
+        else:   # q0 + delta (3 x^2 - 2 x^3): peak velocity 1.5 delta/T, peak acceleration 6 delta/T^2
+            need = float(max(np.max(1.5 * dist / lim.velocity), np.max(np.sqrt(6.0 * dist / lim.acceleration))))
+        duration = max(float(wanted), need)
+        n = len(q0)
+        coeffs = np.zeros((4, n, 2))
+        coeffs[0, :, 0], coeffs[0, :, 1] = q0, q1
+        if duration > 0:
+            if method == "linear":
+                coeffs[1, :, 0] = delta / duration
+            else:
+                coeffs[2, :, 0] = 6.0 * delta / duration ** 2
+                coeffs[3, :, 0] = -12.0 * delta / duration ** 3
+        bounds = np.tile([0.0, duration], (n, 1))
+        pieces.add(t, duration, bounds, coeffs)
+        durations[s] = duration
+        t += duration
+    return durations
+
+
+def _symbol(entry: object) -> Symbol | None:
+    """The Symbol of a key pose's part target ([direction, level]), None if it has none."""
+    if isinstance(entry, dict):
+        entry = entry.get("target")
+    if isinstance(entry, (list, tuple)) and len(entry) == 2:
+        try:
+            return Symbol(entry[0], entry[1])
+        except ValueError:
+            return None
+    return None
+
+
+def _nlerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray | None:
+    """Normalised linear interpolation of two unit vectors; None where they are (nearly) opposite."""
+    v = (1.0 - s) * a + s * b
+    norm = np.linalg.norm(v)
+    return v / norm if norm > 0.1 else None
+
+
+def _via_directions(path: np.ndarray, start: np.ndarray, end: np.ndarray, s: float) -> np.ndarray | None:
+    """A stored path's direction at time fraction s, bent so that it begins and ends at the key poses' cells."""
+    grid = np.linspace(0.0, 1.0, len(path))
+    v = np.array([np.interp(s, grid, path[:, i]) for i in range(3)])
+    v = v + (1.0 - s) * (start - path[0]) + s * (end - path[-1])
+    norm = np.linalg.norm(v)
+    return v / norm if norm > 1e-6 else None
+
+
+def _waypoints(keyposes: KeyPoses, q: np.ndarray, lim: _Limits, pass_through: bool, dictionary: "object | None",
+               decoder: ViaDecoder | None, vias: int) -> tuple[_Waypoints, list[int]]:
+    """Key poses (and, with a dictionary, via poses decoded from the most likely stored paths) to pass through."""
+    rows, wanted, stop, segment, guided = [q[0]], [], [True], [], []
+    intervals = np.diff(keyposes.times)
+    fractions = np.arange(1, vias + 1) / (vias + 1)
+    for k, interval in enumerate(intervals):
+        via_q = _segment_vias(keyposes, k, q, lim, dictionary, decoder, fractions) \
+            if dictionary is not None and decoder is not None else None
+        if via_q is not None:
+            guided.append(k)
+            for qv in via_q:
+                rows.append(qv)
+                wanted.append(interval / (vias + 1))
+                stop.append(False)
+                segment.append(k)
+            interval = interval / (vias + 1)
+        rows.append(q[k + 1])
+        wanted.append(interval)
+        stop.append(not pass_through or k + 1 == len(intervals))
+        segment.append(k)
+    return _Waypoints(np.array(rows), np.array(wanted, float), np.array(stop, bool), np.array(segment, int)), guided
+
+
+def _segment_vias(keyposes: KeyPoses, k: int, q: np.ndarray, lim: _Limits, dictionary: "object",
+                  decoder: ViaDecoder, fractions: np.ndarray) -> list[np.ndarray] | None:
+    """Via poses for segment k through the most likely stored paths of its parts; None if no part has one."""
+    before, after = keyposes.parts[k] or {}, keyposes.parts[k + 1] or {}
+    ends, paths = {}, {}
+    for part in before.keys() & after.keys():
+        a, b = _symbol(before[part]), _symbol(after[part])
+        if a is None or b is None:
+            continue
+        ends[part] = (a.vector(), b.vector())
+        path = dictionary.most_likely(part, a, b)
+        if path is not None:
+            paths[part] = path
+    if not paths:
+        return None
+    out, warm = [], q[k]
+    for s in fractions:
+        targets = {}
+        for part, (a, b) in ends.items():
+            d = _via_directions(paths[part], a, b, s) if part in paths else _nlerp(a, b, s)
+            if d is not None:
+                targets[part] = d
+        try:
+            warm = np.clip(np.asarray(decoder(targets, warm), float), lim.lower, lim.upper)
+        except RetargetError as exc:
+            logger.warning("segment %d: via pose not decodable (%s); planning it without the dictionary", k, exc)
+            return None
+        out.append(warm)
+    return out
+
+
+def plan(keyposes: KeyPoses, limits: JointLimits, rate_hz: float = 100.0, method: str = "ruckig",
+         pass_through: bool = False, dictionary: "object | None" = None, decoder: ViaDecoder | None = None,
+         vias: int = 3) -> PlanResult:
+    """Join key poses into a trajectory sampled at rate_hz, timed to the score and within every joint limit.
+
+    ruckig: jerk-limited segments, rest-to-rest unless pass_through; linear/cubic: the paper's baselines
+    (velocity-limited, resp. rest-to-rest cubic under velocity and acceleration limits). With a motion
+    dictionary (an object with `most_likely(part, from, to) -> [S, 3] | None`) and a via decoder, each segment
+    with a stored path is shaped through `vias` via poses on it (Ruckig only).
+    """
+    if method not in METHODS:
+        raise InputError(f"unknown planning method {method!r} (choose from {', '.join(METHODS)})", field="method")
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise InputError(f"control rate must be positive, got {rate_hz}", field="rate")
+    lim = _ordered_limits(keyposes.joint_names, limits)
+    q = _checked_keyposes(keyposes, lim)
+    use_dict = dictionary if method == "ruckig" else None
+    wp, guided = _waypoints(keyposes, q, lim, pass_through and method == "ruckig", use_dict, decoder, vias)
+    t0 = float(keyposes.times[0])
+    pieces = _Pieces()
+    if len(wp.wanted) == 0:
+        pieces.add(t0, 0.0, np.zeros((q.shape[1], 1)), np.stack([q[0][:, None], *np.zeros((3, q.shape[1], 1))]))
+        durations = np.zeros(0)
+    elif method == "ruckig":
+        durations = _RuckigChain(lim).run(wp, pieces, t0)
+    else:
+        durations = _polynomial_spans(wp, lim, pieces, t0, method)
+    got = np.bincount(wp.segment, weights=durations, minlength=len(keyposes.times) - 1)
+    wanted = np.diff(keyposes.times)
+    stretches = [(int(k), float(wanted[k]), float(got[k])) for k in np.flatnonzero(got > wanted + _EPS_T)]
+    for k, w, g in stretches:
+        logger.info("segment %d stretched from %.3f s to %.3f s by the joint limits", k, w, g)
+    key_times = t0 + np.concatenate([[0.0], np.cumsum(got)])
+    dt = 1.0 / rate_hz
+    n_samples = int(np.ceil((key_times[-1] - t0) / dt - 1e-9)) + 1
+    times = t0 + dt * np.arange(n_samples)
+    qs, dqs, ddqs = pieces.sample(times)
+    trajectory = Trajectory(list(keyposes.joint_names), times, np.clip(qs, lim.lower, lim.upper), dqs, ddqs)
+    return PlanResult(trajectory, stretches, key_times, guided)
