@@ -27,7 +27,69 @@ COMMANDS: list = []  # each section below appends its _add_<command> functions, 
 
 # --- observation: encode, convert, synth ---
 
+
+def _add_convert(sub) -> None:
+    """retarget convert SCORE -o OUT --format F: a score in any format (auto-detected) to another."""
+    from .io import SCORE_FORMATS
+
+    p = sub.add_parser("convert", help="convert a score between retarget, LabanEditor and gestureBot JSON")
+    p.add_argument("score", help="score file (format detected from its content)")
+    p.add_argument("-o", "--output", required=True, help="output file")
+    p.add_argument("--format", choices=SCORE_FORMATS, default="retarget", help="output format (default retarget)")
+    p.set_defaults(func=_run_convert)
+
+
+def _run_convert(args) -> int:
+    """Read, convert, write atomically."""
+    from .io import read_score, write_score
+
+    write_score(read_score(args.score), args.output, args.format)
+    return 0
+
+
+COMMANDS.append(_add_convert)
+
 # --- robots and decoding: robots, decode ---
+
+
+def _add_robots(sub) -> None:
+    """`retarget robots`: the shipped robots with their DOF and parts."""
+    p = sub.add_parser("robots", help="list the known robots (name, DOF, parts)")
+    p.set_defaults(func=_cmd_robots)
+
+
+def _cmd_robots(args) -> int:
+    """Print one row per robot in robots/."""
+    from .robot import robots_table
+    print(robots_table())
+    return 0
+
+
+def _add_decode(sub) -> None:
+    """`retarget decode SCORE --robot NAME -o KEYPOSES.json`."""
+    p = sub.add_parser("decode", help="turn a score into key poses of a robot (QP decoder)")
+    p.add_argument("score", help="score file (retarget, LabanEditor or gestureBot JSON)")
+    p.add_argument("--robot", required=True, help="robot name (see `retarget robots`) or a robot TOML path")
+    p.add_argument("-o", "--output", required=True, help="KEYPOSES.json to write")
+    p.add_argument("--solver", default=None, help="qpsolvers backend (default: the fastest installed)")
+    p.add_argument("--no-collision", action="store_true", help="skip the self-collision constraints")
+    p.set_defaults(func=_cmd_decode)
+
+
+def _cmd_decode(args) -> int:
+    """Decode a score on a robot and write KEYPOSES.json."""
+    from .decode import decode, error_table
+    from .io import read_score
+    from .robot import RobotModel
+    score = read_score(args.score)
+    robot = RobotModel.load(args.robot)
+    keyposes = decode(score, robot, solver=args.solver, collision=not args.no_collision)
+    keyposes.save(args.output)
+    print(error_table(keyposes))
+    return 0
+
+
+COMMANDS += [_add_robots, _add_decode]
 
 # --- planning: plan, learn ---
 

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import json
+import math
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+from retarget import cli
 from retarget.errors import InputError
-from retarget.io import labaneditor, read_score, score_to_text, write_score
-from retarget.notation import Direction, Entry, Level, Score, Symbol
+from retarget.io import gesturebot, labaneditor, read_score, score_json, score_to_text, write_score
+from retarget.notation import PARTS, Direction, Entry, Level, Score, Symbol
 
 
 def _laban_files(shared: Path) -> list[Path]:
@@ -110,3 +114,209 @@ def test_labaneditor_bad_input_names_file_and_field(tmp_path, override, field):
     with pytest.raises(InputError) as err:
         read_score(path)
     assert str(path) in str(err.value) and f"'{field}'" in str(err.value)
+
+
+# ----------------------------------------------------------------------------- gestureBot
+
+def _gesturebot_copy_of(path: Path) -> dict:
+    """The LabanEditor document gestureBotDesignKit's own library was converted from.
+
+    Its 92 gestureBot files carry the same symbols as ../shared/data's LabanEditor library, but every
+    "start time" of 500 ms or later 450 ms earlier (the first move takes 50 ms, not 500), except away.json;
+    wave_happily.json's last Position, which has no "start time" here, had 12000 there. Both facts are read
+    off the gestureBot files themselves (their times are the converter's sums of those start times).
+    """
+    data = json.loads(path.read_text())
+    if path.name != "away.json":
+        for pos in next(iter(data.values())).values():
+            ms = float(pos.setdefault("start time", ["12000"])[0])
+            if ms >= 500:
+                pos["start time"] = [str(int(ms - 450))]
+    return data
+
+
+def test_gesturebot_conversion_of_the_92_library_files(shared_data):
+    library = sorted((shared_data / "labanotationsuite/library").glob("*.json"))
+    assert len(library) == 92
+    byte_identical, json_equal = [], []
+    for path in library:
+        expected = (shared_data / "gesturebot/library" / path.name).read_text()
+        out = gesturebot.dumps(labaneditor.parse(_gesturebot_copy_of(path), path))
+        if out == expected:
+            byte_identical.append(path.name)
+        elif json.loads(out) == json.loads(expected):
+            json_equal.append(path.name)
+    assert len(byte_identical) + len(json_equal) == 92
+    assert json_equal == ["away.json"]          # its gestureBot file writes "time": 1.50 by hand
+    assert len(byte_identical) == 91
+
+
+def test_gesturebot_conversion_of_shared_files_as_they_are(shared_data):
+    lib = shared_data / "labanotationsuite/library"
+    assert score_to_text(read_score(lib / "away4.json"), "gesturebot") == \
+        (shared_data / "gesturebot/library/away4.json").read_text()
+    hello = json.loads(score_to_text(read_score(lib / "hello.json"), "gesturebot"))
+    assert [(p["time"], p["head"]["dur"]) for p in hello[:3]] == [(0.0, 0.0), (0.0, 0.5), (0.5, 0.5)]
+    assert set(hello[0]) == {"time", "head", "relbow", "rwrist", "lelbow", "lwrist"}   # rotation dropped
+
+
+def test_gesturebot_files_import_and_round_trip(shared_data):
+    files = sorted((shared_data / "gesturebot/library").glob("*.json"))
+    assert len(files) == 92
+    identical = 0
+    for path in files:
+        score = read_score(path)
+        assert set(score.parts) == set(gesturebot.JOINTS.values())
+        assert all(e.end >= e.start for entries in score.parts.values() for e in entries)
+        out = score_to_text(score, "gesturebot")
+        assert json.loads(out) == json.loads(path.read_text())
+        identical += out == path.read_text()
+    assert identical == 91                      # away.json's hand-written 1.50
+
+
+def test_gesturebot_format_example_keeps_text_midi_audio(shared_data):
+    score = read_score(shared_data / "gesturebot/GestureFormat.json")
+    assert score.parts["right_forearm"][0] == Entry(0.0, 1.0, Symbol(Direction.FORWARD, Level.LOW))
+    extras = score.meta["gesturebot"]["extras"]
+    assert extras[0]["text"] == {"dur": 0.8, "phrase": "hello world"} and extras[1] == {"time": 232.0}
+    out = json.loads(score_to_text(score, "gesturebot"))
+    assert out[0]["midi"] == {"dur": 0.8, "notes": "C1 C1 0.5 E1 0.5"} and out[1] == {"time": 232.0}
+    assert out[0]["rwrist"] == {"dur": 1.0, "dir": "forward", "lvl": "low"}
+
+
+def test_gesturebot_export_of_per_part_timelines():
+    score = Score(parts={"right_upper_arm": [Entry(0.0, 0.4, Symbol("right", "high")),
+                                             Entry(1.0, 1.5, Symbol("forward", "middle"))],
+                         "head": [Entry(0.2, 0.6, Symbol("left", "low"))]})
+    out = json.loads(score_to_text(score, "gesturebot"))
+    assert out == [{"time": 0.0, "relbow": {"dur": 0.4, "dir": "right", "lvl": "high"}},
+                   {"time": 0.2, "head": {"dur": pytest.approx(0.4), "dir": "left", "lvl": "low"}},
+                   {"time": 1.0, "relbow": {"dur": 0.5, "dir": "forward", "lvl": "normal"}}]
+    back = gesturebot.parse(out, Path("t.json"))
+    assert back.parts["right_upper_arm"] == score.parts["right_upper_arm"]
+
+
+@pytest.mark.parametrize("doc, field", [
+    ([{"time": 0.0, "relbow": {"dur": 1.0, "dir": "up", "lvl": "low"}}], "[0].relbow"),
+    ([{"time": 0.0, "rknee": {"dur": 1.0, "dir": "place", "lvl": "low"}}], "[0].rknee"),
+    ([{"time": "soon", "head": {"dur": 1.0, "dir": "forward", "lvl": "normal"}}], "[0].time"),
+    ([{"time": 0.0, "head": {"dir": "forward", "lvl": "normal"}}], "[0].head.dur"),
+])
+def test_gesturebot_bad_input_names_file_and_field(tmp_path, doc, field):
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InputError) as err:
+        read_score(path)
+    assert str(path) in str(err.value) and f"'{field}'" in str(err.value)
+
+
+# ----------------------------------------------------------------------------- canonical
+
+def _canonical_example() -> Score:
+    """A score with every part on its own timeline."""
+    parts = {p: [Entry(0.0, 0.42, Symbol("right", "high")), Entry(0.5, 1.25, Symbol("place", "low"))]
+             for p in PARTS if p != "torso"}
+    parts["head"] = [Entry(0.1, 0.3, Symbol("left_forward", "middle"))]
+    parts["torso"] = [Entry(0.0, 0.42, rotation_deg=-0.0), Entry(0.42, 0.9, rotation_deg=30.0)]
+    return Score(parts=parts, meta={"source": "synth", "method": "paper", "params": {"sigma": 2.0}})
+
+
+def test_canonical_round_trip(tmp_path):
+    score = _canonical_example()
+    path = tmp_path / "s.json"
+    write_score(score, path, "retarget")
+    data = json.loads(path.read_text())
+    assert data["format"] == "retarget.score" and data["version"] == 1
+    assert data["parts"]["right_upper_arm"][0] == {"start": 0.0, "end": 0.42, "direction": "right", "level": "high"}
+    assert data["parts"]["torso"][1] == {"start": 0.42, "end": 0.9, "rotation_deg": 30.0}
+    back = read_score(path)
+    assert back.parts == score.parts and back.meta == score.meta
+    assert math.copysign(1.0, back.parts["torso"][0].rotation_deg) < 0
+    assert score_to_text(back, "retarget") == path.read_text()
+
+
+def test_every_shared_file_survives_the_canonical_format(shared_data, tmp_path):
+    files = _laban_files(shared_data) + sorted((shared_data / "gesturebot/library").glob("*.json"))
+    for path in files:
+        fmt = "gesturebot" if "gesturebot" in path.parts else "labaneditor"
+        canonical = tmp_path / "c.json"
+        write_score(read_score(path), canonical, "retarget")
+        back = score_to_text(read_score(canonical), fmt)
+        assert json.loads(back) == json.loads(path.read_text()), path.name
+
+
+def _canonical_doc(**changes) -> dict:
+    doc = {"format": "retarget.score", "version": 1,
+           "parts": {"right_forearm": [{"start": 0.0, "end": 0.5, "direction": "right", "level": "low"},
+                                       {"start": 0.5, "end": 1.0, "direction": "forward", "level": "high"}]},
+           "meta": {}}
+    doc.update(changes)
+    return doc
+
+
+@pytest.mark.parametrize("doc, field", [
+    (_canonical_doc(version=2), "version"),
+    ({k: v for k, v in _canonical_doc().items() if k != "version"}, "version"),
+    (_canonical_doc(version="1"), "version"),
+    (_canonical_doc(parts={"tail": []}), "parts.tail"),
+    (_canonical_doc(parts={"head": [{"start": 0, "end": 1, "direction": "up", "level": "low"}]}),
+     "parts.head[0].direction"),
+    (_canonical_doc(parts={"head": [{"start": 0, "end": 1, "direction": "left", "level": "medium"}]}),
+     "parts.head[0].level"),
+    (_canonical_doc(parts={"head": [{"start": 0, "end": float("nan"), "direction": "left", "level": "low"}]}),
+     "parts.head[0].end"),
+    (_canonical_doc(parts={"head": [{"start": 2, "end": 1, "direction": "left", "level": "low"}]}),
+     "parts.head[0].end"),
+    (_canonical_doc(parts={"head": [{"start": 0, "end": 2, "direction": "left", "level": "low"},
+                                    {"start": 0, "end": 1, "direction": "left", "level": "low"}]}),
+     "parts.head[1].end"),
+    (_canonical_doc(parts={"torso": [{"start": 0, "end": 1, "rotation_deg": "left"}]}), "parts.torso[0].rotation_deg"),
+])
+def test_canonical_bad_input_names_file_and_field(tmp_path, doc, field):
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(doc))       # json.dumps writes NaN as the bare literal NaN
+    with pytest.raises(InputError) as err:
+        read_score(path)
+    assert str(path) in str(err.value) and f"'{field}'" in str(err.value)
+
+
+def test_canonical_unknown_version_message(tmp_path):
+    path = tmp_path / "v9.json"
+    path.write_text(json.dumps(_canonical_doc(version=9)))
+    with pytest.raises(InputError, match="unsupported version 9 .*reads version 1"):
+        read_score(path)
+
+
+# ----------------------------------------------------------------------------- retarget convert
+
+def test_convert_between_all_formats(shared_data, tmp_path):
+    source = shared_data / "labanotationsuite/library/beat_rotate.json"
+    canonical, laban, bot = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "c.json"
+    assert cli.main(["convert", str(source), "-o", str(canonical), "--format", "retarget"]) == 0
+    assert cli.main(["convert", str(canonical), "-o", str(laban), "--format", "labaneditor"]) == 0
+    assert laban.read_text() == source.read_text()
+    assert cli.main(["convert", str(laban), "-o", str(bot), "--format", "gesturebot"]) == 0
+    assert json.loads(bot.read_text()) == json.loads(gesturebot.dumps(read_score(source)))
+
+
+BAD_FILES = {
+    "unknown_symbol.json": json.dumps(_laban_doc(**{"right wrist": ["Sideways", "Low"]})),
+    "unknown_part.json": json.dumps(_canonical_doc(parts={"tail": []})),
+    "unknown_version.json": json.dumps(_canonical_doc(version=3)),
+    "truncated.json": json.dumps(_laban_doc())[:70],
+    "nan_time.json": json.dumps(_laban_doc(**{"start time": ["nan"]})),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_FILES))
+def test_convert_bad_input_exit_2_one_line_no_output(tmp_path, name):
+    path = tmp_path / name
+    path.write_text(BAD_FILES[name])
+    out = tmp_path / "out.json"
+    result = subprocess.run([sys.executable, "-m", "retarget", "convert", str(path), "-o", str(out),
+                             "--format", "gesturebot"], capture_output=True, text=True)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("retarget: error: ") and str(path) in lines[0]
+    assert "Traceback" not in result.stderr and result.stdout == ""
+    assert not out.exists() and list(tmp_path.iterdir()) == [path]
