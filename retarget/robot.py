@@ -2,9 +2,36 @@
 
 from __future__ import annotations
 
+import importlib.metadata
+import logging
+import os
+import re
+import sys
 from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
+
+from .errors import InputError, RetargetError
+from .notation import SEGMENTS
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+log = logging.getLogger(__name__)
+
+ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
+ERD_PREFIX = "example-robot-data:"
+# Fallbacks where neither the URDF nor the TOML's [defaults] give a value.
+DEFAULT_VELOCITY = 3.0  # rad/s
+DEFAULT_ACCELERATION = 8.0  # rad/s^2
+DEFAULT_JERK = 80.0  # rad/s^3
+UNBOUNDED = np.pi  # position bound used where the URDF gives none (continuous-like revolute joints)
+LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration", "jerk")
 
 
 @dataclass
@@ -29,3 +56,350 @@ class JointLimits:
     def clamp(self, q: np.ndarray) -> np.ndarray:
         """q clipped into the position limits."""
         return np.clip(q, self.lower, self.upper)
+
+
+def example_robot_data_dir() -> Path:
+    """The installed example-robot-data `robots` folder (EXAMPLE_ROBOT_DATA_MODEL_DIR overrides)."""
+    env = os.environ.get("EXAMPLE_ROBOT_DATA_MODEL_DIR")
+    if env and Path(env).is_dir():
+        return Path(env)
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        raise RetargetError("example-robot-data is not installed (pip install example-robot-data)") from None
+    for f in dist.files or []:
+        parts = Path(str(f)).parts
+        for i in range(len(parts) - 2):
+            if parts[i:i + 3] == ("share", "example-robot-data", "robots"):
+                return Path(str(dist.locate_file(Path(*parts[:i + 3]))))
+    raise RetargetError("example-robot-data is installed but its robots folder was not found")
+
+
+def resolve_urdf(spec: str, base: Path | None = None) -> Path:
+    """A URDF path from `example-robot-data:<path>`, an absolute path, or a path relative to `base`."""
+    if spec.startswith(ERD_PREFIX):
+        path = example_robot_data_dir() / spec[len(ERD_PREFIX):]
+    else:
+        path = Path(spec).expanduser()
+        if not path.is_absolute() and base is not None:
+            path = base / path
+    if not path.is_file():
+        raise RetargetError(f"URDF not found: {path}")
+    return path
+
+
+def _package_dirs(urdf: Path) -> list[str]:
+    """Folders `package://` URIs may resolve against: example-robot-data's share folder and the URDF's ancestors."""
+    dirs = [str(p) for p in urdf.resolve().parents]
+    try:
+        erd = example_robot_data_dir()
+        dirs = [str(erd.parent.parent), str(erd), str(erd.parent)] + dirs
+    except RetargetError:
+        pass
+    return dirs
+
+
+@lru_cache(maxsize=16)
+def _load_urdf(path: str) -> tuple[pin.Model, pin.GeometryModel | None]:
+    """Kinematic model and collision model (None where the URDF has no collision geometry); cached per path."""
+    try:
+        model = pin.buildModelFromUrdf(path)
+    except (RuntimeError, ValueError) as exc:
+        raise RetargetError(f"{path}: cannot load URDF ({exc})") from None
+    geom = None
+    try:
+        geom = pin.buildGeomFromUrdf(model, path, pin.COLLISION, package_dirs=_package_dirs(Path(path)))
+    except (RuntimeError, ValueError) as exc:
+        log.warning("%s: no collision geometry loaded (%s)", path, exc)
+    if geom is not None and len(geom.geometryObjects) == 0:
+        geom = None
+    return model, geom
+
+
+class RobotModel:
+    """A robot the decoder can drive: Pinocchio model, chest frame, part segments, movable joints, limits, rest."""
+
+    def __init__(self, name: str, urdf: str | Path, *, body_frame: str, forward=(1.0, 0.0, 0.0),
+                 left=(0.0, 1.0, 0.0), parts: dict[str, tuple[str, str]] | None = None,
+                 joints: list[str] | None = None, rest: dict[str, float] | None = None,
+                 defaults: dict[str, float] | None = None, limits: dict[str, dict[str, float]] | None = None,
+                 frames: dict[str, dict] | None = None, torso_yaw: str | None = None,
+                 description: str = "", config: dict | None = None, source: str | Path | None = None,
+                 collision: bool = True) -> None:
+        self.name = name
+        self.description = description
+        self.urdf = Path(urdf)
+        self.source = Path(source) if source is not None else self.urdf
+        self.config = dict(config or {})
+        where = str(self.source)
+        base_model, base_geom = _load_urdf(str(self.urdf))
+        self.model = base_model.copy()
+        self._add_frames(frames or {}, where)
+        self.data = self.model.createData()
+        self.collision_model = base_geom.copy() if (collision and base_geom is not None) else None
+        self.body_frame = self._frame_id(body_frame, where, "body_frame")
+        self.body_frame_name = body_frame
+        self.body_axes = self._axes(forward, left, where)
+        self.parts: dict[str, tuple[str, str]] = {}
+        self.part_frames: dict[str, tuple[int, int]] = {}
+        for part, pair in (parts or {}).items():
+            if part not in SEGMENTS:
+                raise InputError(f"unknown part '{part}' (expected one of {', '.join(SEGMENTS)})",
+                                 path=where, field=f"parts.{part}")
+            a, b = pair
+            self.parts[part] = (a, b)
+            self.part_frames[part] = (self._frame_id(a, where, f"parts.{part}.from"),
+                                      self._frame_id(b, where, f"parts.{part}.to"))
+        self.torso_yaw = torso_yaw
+        if joints is None:
+            joints = self._default_joints()
+        self.joint_names = [self._check_joint(j, where, "joints") for j in joints]
+        if len(set(self.joint_names)) != len(self.joint_names):
+            raise InputError("a joint is listed twice", path=where, field="joints")
+        if torso_yaw is not None:
+            self._check_joint(torso_yaw, where, "torso_yaw")
+            if torso_yaw not in self.joint_names:
+                raise InputError(f"torso_yaw joint '{torso_yaw}' is not in joints", path=where, field="torso_yaw")
+        self.idx_q = np.array([self.model.idx_qs[self.model.getJointId(j)] for j in self.joint_names], dtype=int)
+        self.idx_v = np.array([self.model.idx_vs[self.model.getJointId(j)] for j in self.joint_names], dtype=int)
+        self.limits = self._limits(defaults or {}, limits or {}, where)
+        self.q_rest_full = self._rest_full(rest or {}, where)
+        self.rest = self.q_rest_full[self.idx_q].copy()
+
+    # --- construction helpers
+
+    @classmethod
+    def from_urdf(cls, path: str | Path, *, body_frame: str, forward=(1.0, 0.0, 0.0), left=(0.0, 1.0, 0.0),
+                  parts: dict[str, tuple[str, str]] | None = None, joints: list[str] | None = None,
+                  rest: dict[str, float] | None = None, name: str | None = None, **options) -> "RobotModel":
+        """A robot with no TOML: any URDF path (or `example-robot-data:<path>`), its chest frame and part segments."""
+        urdf = resolve_urdf(str(path))
+        return cls(name or urdf.stem, urdf, body_frame=body_frame, forward=forward, left=left, parts=parts,
+                   joints=joints, rest=rest, **options)
+
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> "RobotModel":
+        """A shipped robot by name (robots/<name>.toml) or any robot TOML by path."""
+        path = Path(name_or_path)
+        if path.suffix.lower() != ".toml":
+            candidate = ROBOTS_DIR / f"{name_or_path}.toml"
+            if not candidate.is_file():
+                raise RetargetError(f"unknown robot '{name_or_path}' (known robots: {', '.join(known_robots())})")
+            path = candidate
+        return cls._from_toml(path)
+
+    @classmethod
+    def _from_toml(cls, path: Path) -> "RobotModel":
+        """Parse and validate one robot TOML."""
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise InputError("no such file", path=path) from None
+        try:
+            cfg = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            m = re.search(r"line (\d+)", str(exc))
+            raise InputError(f"malformed TOML ({exc})", path=path, line=int(m.group(1)) if m else None) from None
+        for key in ("urdf", "body_frame"):
+            if key not in cfg:
+                raise InputError("missing key", path=path, field=key)
+        parts = {}
+        for part, seg in _table(cfg, "parts", path).items():
+            if not isinstance(seg, dict) or "from" not in seg or "to" not in seg:
+                raise InputError("each part needs 'from' and 'to' frames", path=path, field=f"parts.{part}")
+            parts[part] = (str(seg["from"]), str(seg["to"]))
+        try:
+            urdf = resolve_urdf(str(cfg["urdf"]), path.parent)
+        except RetargetError as exc:
+            raise InputError(str(exc), path=path, field="urdf") from None
+        joints = cfg.get("joints")
+        if joints is not None and not (isinstance(joints, list) and all(isinstance(j, str) for j in joints)):
+            raise InputError("must be a list of joint names", path=path, field="joints")
+        return cls(str(cfg.get("name", path.stem)), urdf, body_frame=str(cfg["body_frame"]),
+                   forward=_vector(cfg, "forward", path, (1.0, 0.0, 0.0)),
+                   left=_vector(cfg, "left", path, (0.0, 1.0, 0.0)), parts=parts, joints=joints,
+                   rest=_table(cfg, "rest", path), defaults=_table(cfg, "defaults", path),
+                   limits=_table(cfg, "limits", path), frames=_table(cfg, "frames", path),
+                   torso_yaw=cfg.get("torso_yaw"), description=str(cfg.get("description", "")),
+                   config=cfg, source=path)
+
+    def _add_frames(self, frames: dict[str, dict], where: str) -> None:
+        """Extra operational frames ([frames.<name>] parent = frame, xyz = offset in it), e.g. a point above the head."""
+        for fname, spec in frames.items():
+            field = f"frames.{fname}"
+            if not isinstance(spec, dict) or "parent" not in spec:
+                raise InputError("needs 'parent' (a frame) and 'xyz'", path=where, field=field)
+            parent = self._frame_id(str(spec["parent"]), where, f"{field}.parent")
+            xyz = np.asarray(spec.get("xyz", [0.0, 0.0, 0.0]), dtype=float)
+            if xyz.shape != (3,) or not np.all(np.isfinite(xyz)):
+                raise InputError("xyz must be three finite numbers", path=where, field=f"{field}.xyz")
+            pf = self.model.frames[parent]
+            placement = pf.placement * pin.SE3(np.eye(3), xyz)
+            self.model.addFrame(pin.Frame(fname, pf.parentJoint, parent, placement, pin.OP_FRAME))
+
+    def _frame_id(self, name: str, where: str, field: str) -> int:
+        """Index of a frame, with an error naming the field where it is absent."""
+        if not self.model.existFrame(name):
+            raise InputError(f"frame '{name}' is not in the model {self.urdf.name}", path=where, field=field)
+        return self.model.getFrameId(name)
+
+    def _check_joint(self, name: str, where: str, field: str) -> str:
+        """A movable one-DOF joint of the model, or an error naming the field."""
+        if not self.model.existJointName(name):
+            raise InputError(f"joint '{name}' is not in the model {self.urdf.name}", path=where, field=field)
+        jid = self.model.getJointId(name)
+        if self.model.nqs[jid] != 1 or self.model.nvs[jid] != 1:
+            raise InputError(f"joint '{name}' is not a one-DOF joint", path=where, field=field)
+        return name
+
+    def _axes(self, forward, left, where: str) -> np.ndarray:
+        """Columns forward, left, up of the performer's body frame, expressed in body_frame."""
+        f = np.asarray(forward, dtype=float)
+        lft = np.asarray(left, dtype=float)
+        if f.shape != (3,) or lft.shape != (3,) or np.linalg.norm(f) < 1e-9 or np.linalg.norm(lft) < 1e-9:
+            raise InputError("forward and left must be non-zero 3-vectors", path=where, field="forward")
+        f = f / np.linalg.norm(f)
+        lft = lft / np.linalg.norm(lft)
+        if abs(f @ lft) > 1e-6:
+            raise InputError("forward and left must be orthogonal", path=where, field="left")
+        return np.column_stack([f, lft, np.cross(f, lft)])
+
+    def _supporting_joints(self, frame_id: int) -> list[int]:
+        """Joint ids from the root to a frame's parent joint."""
+        return [j for j in self.model.supports[self.model.frames[frame_id].parentJoint] if j > 0]
+
+    def _default_joints(self) -> list[str]:
+        """Joints that move some part relative to the chest, plus the torso yaw joint."""
+        body = set(self._supporting_joints(self.body_frame))
+        chosen: list[int] = []
+        for a, b in self.part_frames.values():
+            for j in self._supporting_joints(a) + self._supporting_joints(b):
+                if j not in body and j not in chosen and self.model.nqs[j] == 1:
+                    chosen.append(j)
+        if self.torso_yaw is not None and self.model.existJointName(self.torso_yaw):
+            chosen.append(self.model.getJointId(self.torso_yaw))
+        return [self.model.names[j] for j in sorted(set(chosen))]
+
+    def _limits(self, defaults: dict, overrides: dict, where: str) -> JointLimits:
+        """URDF position/velocity limits, [defaults] for the rest, [limits.<joint>] overrides."""
+        for key, value in defaults.items():
+            if key not in ("velocity", "acceleration", "jerk") or not _positive(value):
+                raise InputError("expected velocity, acceleration or jerk, a positive number", path=where,
+                                 field=f"defaults.{key}")
+        m = self.model
+        lower = m.lowerPositionLimit[self.idx_q].copy()
+        upper = m.upperPositionLimit[self.idx_q].copy()
+        bad = ~np.isfinite(lower) | ~np.isfinite(upper) | (np.abs(lower) > 1e6) | (np.abs(upper) > 1e6) | (lower >= upper)
+        lower[bad], upper[bad] = -UNBOUNDED, UNBOUNDED
+        velocity = m.velocityLimit[self.idx_v].copy()
+        velocity[~(velocity > 0) | ~np.isfinite(velocity)] = defaults.get("velocity", DEFAULT_VELOCITY)
+        values = {"lower": lower, "upper": upper, "velocity": velocity,
+                  "acceleration": np.full(len(self.joint_names), float(defaults.get("acceleration", DEFAULT_ACCELERATION))),
+                  "jerk": np.full(len(self.joint_names), float(defaults.get("jerk", DEFAULT_JERK)))}
+        for joint, spec in overrides.items():
+            field = f"limits.{joint}"
+            if joint not in self.joint_names:
+                raise InputError(f"joint '{joint}' is not one of the robot's joints", path=where, field=field)
+            if not isinstance(spec, dict):
+                raise InputError("must be a table", path=where, field=field)
+            i = self.joint_names.index(joint)
+            for key, value in spec.items():
+                if key not in LIMIT_KEYS or not isinstance(value, (int, float)) or not np.isfinite(value):
+                    raise InputError(f"expected one of {', '.join(LIMIT_KEYS)} with a number", path=where,
+                                     field=f"{field}.{key}")
+                if key not in ("lower", "upper") and value <= 0:
+                    raise InputError("must be positive", path=where, field=f"{field}.{key}")
+                values[key][i] = float(value)
+        if np.any(values["lower"] > values["upper"]):
+            j = self.joint_names[int(np.argmax(values["lower"] > values["upper"]))]
+            raise InputError("lower limit above upper limit", path=where, field=f"limits.{j}")
+        return JointLimits(list(self.joint_names), **values)
+
+    def _rest_full(self, rest: dict, where: str) -> np.ndarray:
+        """Full Pinocchio q of the rest pose: neutral, [rest] applied, decoder joints clamped into their limits."""
+        q = pin.neutral(self.model)
+        for joint, value in rest.items():
+            self._check_joint(joint, where, f"rest.{joint}")
+            if not isinstance(value, (int, float)) or not np.isfinite(value):
+                raise InputError("must be a number (radians)", path=where, field=f"rest.{joint}")
+            q[self.model.idx_qs[self.model.getJointId(joint)]] = float(value)
+        q[self.idx_q] = self.limits.clamp(q[self.idx_q])
+        return q
+
+    # --- public helpers
+
+    @property
+    def dof(self) -> int:
+        """Number of joints the decoder moves."""
+        return len(self.joint_names)
+
+    def full_q(self, q: np.ndarray) -> np.ndarray:
+        """Full Pinocchio configuration from a vector over joint_names (other joints at rest)."""
+        full = self.q_rest_full.copy()
+        full[self.idx_q] = np.asarray(q, dtype=float)
+        return full
+
+    def sub_q(self, q_full: np.ndarray) -> np.ndarray:
+        """The vector over joint_names of a full Pinocchio configuration."""
+        return np.asarray(q_full, dtype=float)[self.idx_q].copy()
+
+    def body_rotation(self, q_full: np.ndarray | None = None) -> np.ndarray:
+        """World rotation of the performer's body frame (columns forward, left, up) at q (frames must be updated if None)."""
+        if q_full is not None:
+            pin.framesForwardKinematics(self.model, self.data, q_full)
+        return self.data.oMf[self.body_frame].rotation @ self.body_axes
+
+    def segment_directions(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """Unit direction of each part's segment in the performer's body frame, at q over joint_names."""
+        pin.framesForwardKinematics(self.model, self.data, self.full_q(q))
+        rb = self.data.oMf[self.body_frame].rotation @ self.body_axes
+        out = {}
+        for part, (a, b) in self.part_frames.items():
+            v = self.data.oMf[b].translation - self.data.oMf[a].translation
+            out[part] = rb.T @ (v / np.linalg.norm(v))
+        return out
+
+    def __repr__(self) -> str:
+        return f"RobotModel({self.name!r}, dof={self.dof}, parts={list(self.parts)})"
+
+
+def _table(cfg: dict, key: str, path: Path) -> dict:
+    """A sub-table of the TOML (empty when absent), or an error naming the field."""
+    value = cfg.get(key, {})
+    if not isinstance(value, dict):
+        raise InputError("must be a table", path=path, field=key)
+    return value
+
+
+def _vector(cfg: dict, key: str, path: Path, default) -> tuple[float, float, float]:
+    """A 3-vector field of the TOML."""
+    value = cfg.get(key, default)
+    if not (isinstance(value, list | tuple) and len(value) == 3 and all(isinstance(v, (int, float)) for v in value)):
+        raise InputError("must be a list of three numbers", path=path, field=key)
+    return tuple(float(v) for v in value)
+
+
+def _positive(value) -> bool:
+    """A finite positive number."""
+    return isinstance(value, (int, float)) and np.isfinite(value) and value > 0
+
+
+def known_robots() -> list[str]:
+    """Names of the robots shipped in robots/."""
+    return sorted(p.stem for p in ROBOTS_DIR.glob("*.toml"))
+
+
+def robots_table() -> str:
+    """A text table of the shipped robots: name, DOF the decoder moves, parts (robots that fail to load say why)."""
+    rows = [("name", "DOF", "parts")]
+    for name in known_robots():
+        try:
+            robot = RobotModel.load(name)
+            rows.append((name, str(robot.dof), ", ".join(robot.parts) + (" + torso yaw" if robot.torso_yaw else "")))
+        except RetargetError as exc:
+            rows.append((name, "-", f"(does not load: {exc})"))
+    width = [max(len(r[i]) for r in rows) for i in range(2)]
+    return "\n".join(f"{r[0]:<{width[0]}}  {r[1]:>{width[1]}}  {r[2]}" for r in rows)
+
+
+__all__ = ["JointLimits", "RobotModel", "known_robots", "robots_table", "example_robot_data_dir", "resolve_urdf"]
