@@ -74,6 +74,9 @@ def test_labaneditor_export_without_hints_formats_like_labaneditor():
     assert p0["rotation"] == ["ToLeft", "1.91766"]      # torso reaches its first state later: shown already
     assert p1["start time"] == ["700"] and p1["right elbow"] == ["Right Forward", "High"]
     assert p2["start time"] == ["1500"] and p2["right elbow"] == ["Place", "Low"]
+    score.meta["labaneditor"] = {"end_marker": True}
+    assert [p["duration"] for p in json.loads(score_to_text(score, "labaneditor"))["g"].values()] == \
+        [["500"], ["500"], ["-1"]]
     text = score_to_text(score, "labaneditor")
     assert text.startswith('{\n  "g": {\n    "Position0": {\n      "start time": [\n        "500"\n      ], \n')
 
@@ -87,6 +90,36 @@ def test_labaneditor_reimport_of_plain_export_is_same_score():
         assert [(e.start, e.end, e.symbol, e.rotation_deg) for e in back.parts[part]] == \
                [(pytest.approx(e.start), pytest.approx(e.end), e.symbol, e.rotation_deg) for e in entries]
     assert json.loads(score_to_text(back, "labaneditor"))["x"]["Position0"]["rotation"] == ["ToRight", "0"]
+
+
+def _score_as_a_keyframe_algorithm_builds_it(doc: dict) -> Score:
+    """The contract with LabanEditor's key-frame algorithms: a Score built from scratch, no import hints.
+
+    Entry.end = "start time" / 1000, Entry.start = end - "duration" / 1000 (so "1" is 1 ms); LabanEditor's
+    "-1" end marker is a zero-length entry with a {"duration": "-1"} hint; LabanEditor's Position key quirk
+    ("Position155") is a {"key": ...} hint; the naive mode's "34.0" times are time_format "float".
+    """
+    name, body = next(iter(doc.items()))
+    parts: dict[str, list[Entry]] = {part: [] for part in labaneditor.COLUMN_PARTS}
+    hints = []
+    for key, pos in body.items():
+        end = float(pos["start time"][0]) / 1000.0
+        duration = int(pos["duration"][0])
+        hints.append({"key": key} | ({"duration": "-1"} if duration < 0 else {}))
+        start = end - max(duration, 0) / 1000.0
+        for column, part in labaneditor.LIMB_COLUMNS.items():
+            parts[part].append(Entry(start, end, labaneditor.parse_symbol(pos[column], Path("-"), column)))
+        parts["torso"].append(Entry(start, end, rotation_deg=0.0))
+    style = "float" if "." in next(iter(body.values()))["start time"][0] else "int"
+    return Score(parts=parts, meta={"name": name, "labaneditor": {"time_format": style, "positions": hints}})
+
+
+def test_labaneditor_writes_keyframe_algorithm_scores_as_labaneditor_does(shared_data):
+    files = sorted((shared_data / "labanotationsuite/reference").glob("*.json"))
+    assert len(files) == 12
+    for path in files:
+        score = _score_as_a_keyframe_algorithm_builds_it(json.loads(path.read_text()))
+        assert labaneditor.dumps(score) == path.read_text(), path.name
 
 
 def _laban_doc(**position) -> dict:

@@ -106,20 +106,13 @@ def parse(data: object, path: str | Path) -> Score:
 def _joint(entry: Entry | None, part: str, dur: float) -> dict:
     """One joint of a pose in gestureBot's spelling (lower case)."""
     symbol = entry.symbol if entry is not None and entry.symbol is not None else labaneditor.DEFAULT_SYMBOLS[part]
-    words = labaneditor._symbol_words(symbol)
+    words = labaneditor.symbol_words(symbol)
     return {"dur": dur, "dir": words[0].lower(), "lvl": words[1].lower()}
-
-
-def _aligned(score: Score) -> bool:
-    """Whether all present gestureBot parts reach their states at the same Position times."""
-    present = [p for p in JOINTS.values() if score.parts.get(p)]
-    ends = [[e.end for e in score.parts[p]] for p in present]
-    return bool(present) and all(e == ends[0] for e in ends[1:])
 
 
 def _converter_poses(score: Score) -> list[dict]:
     """gestureBot's converter applied to the score's Positions (times in ms as LabanEditor writes them)."""
-    poses = labaneditor.positions(score)
+    poses = labaneditor.positions(score, tuple(JOINTS.values()))
     times = [round(p["time_ms"], 6) for p in poses]
     if times and times[0] == 1.0:
         times[0] = 0.0  # the converter: "some older json labanotations have a startTime=1 rather than 0"
@@ -149,7 +142,7 @@ def to_data(score: Score) -> list[dict]:
     """The gestureBot pose list for a score."""
     if not any(score.parts.get(p) for p in JOINTS.values()):
         raise InputError("the score has no gestureBot parts to write (head, upper arms, forearms)")
-    poses = _converter_poses(score) if _aligned(score) else _timeline_poses(score)
+    poses = _converter_poses(score) if labaneditor.aligned_parts(score, tuple(JOINTS.values())) else _timeline_poses(score)
     for extra in (score.meta.get("gesturebot") or {}).get("extras", []):
         kept = {k: v for k, v in extra.items() if k != "time"}
         target = next((p for p in poses if p["time"] == extra.get("time")), None)

@@ -15,11 +15,15 @@ Mapping to a Score (every part gets an entry at every Position):
 - Positions are sorted by time on import (stable, as gestureBot's converter does); a Position without
   "start time" (one library file has it) takes the time of the Position before it in the file.
 
-score.meta["name"] is the top-level key. score.meta["labaneditor"] keeps what a Score cannot hold, so
-that import -> export gives the same bytes: "indent", "time_format" ("int", or "float" as LabanEditor's
-naive mode writes "34.0"), "file_order", and per sorted Position its "key" and raw strings. Raw strings are
-written only where they still agree with the Score's values; an edited Score falls back to plain formatting.
-A Score built by hand may set meta["labaneditor"]["end_marker"] = True to write "-1" as the last duration.
+score.meta["name"] is the top-level key. score.meta["labaneditor"] (all optional) keeps what a Score
+cannot hold, so that import -> export gives the same bytes:
+- "indent" (2, as LabanEditor writes; the library files use 4), "time_format" ("int": "67", or "float":
+  "67.0" as LabanEditor's naive mode writes);
+- "positions": per Position in time order, {"key": "Position155", "start time": "67" | None (absent in the
+  file), "duration": "-1", "rotation": ["ToRight", "-30"]}, any subset; "file_order": the file's order
+  as indices into that list. Raw strings are written only where they still agree with the Score's values
+  (a duration hint "-1" agrees with a zero-length entry); if the times no longer match, no hint is used;
+- "end_marker": True writes "-1" as the last Position's duration (LabanEditor's end marker).
 
 Export of a per-part-timeline Score: Positions at the union of all parts' end times, each part's state
 active then; a part that has not reached its first state yet shows that first state; a part absent from
@@ -49,6 +53,7 @@ LIMB_COLUMNS: dict[str, str] = {
     "left wrist": "left_forearm",
 }
 ROTATION_COLUMN = "rotation"
+COLUMN_PARTS: tuple[str, ...] = (*LIMB_COLUMNS.values(), "torso")
 FIELDS = ("start time", "duration", *LIMB_COLUMNS, ROTATION_COLUMN)
 
 DIRECTION_WORDS: dict[Direction, str] = {
@@ -208,14 +213,14 @@ def format_rotation(deg: float) -> list[str]:
     return ["ToLeft", format(deg + 0.0, ".6g")]
 
 
-def _symbol_words(symbol: Symbol) -> list[str]:
+def symbol_words(symbol: Symbol) -> list[str]:
     """LabanEditor's spelling of a symbol."""
     return [DIRECTION_WORDS[symbol.direction], LEVEL_WORDS[symbol.level]]
 
 
-def _aligned(score: Score) -> list[str] | None:
-    """The LabanEditor parts of a score if they all share the same Position times (as on import)."""
-    present = [p for p in (*LIMB_COLUMNS.values(), "torso") if score.parts.get(p)]
+def aligned_parts(score: Score, parts: tuple[str, ...]) -> list[str] | None:
+    """The given parts present in a score if they all share the same Position times (as on import)."""
+    present = [p for p in parts if score.parts.get(p)]
     if not present:
         return None
     ends = [e.end for e in score.parts[present[0]]]
@@ -225,25 +230,25 @@ def _aligned(score: Score) -> list[str] | None:
     return present
 
 
-def positions(score: Score) -> list[dict]:
-    """The score's Positions in time order: {"time_ms", "duration_ms", part: Entry | None}."""
-    aligned = _aligned(score)
+def positions(score: Score, parts: tuple[str, ...] = COLUMN_PARTS) -> list[dict]:
+    """The score's Positions over `parts`, in time order: {"time_ms", "duration_ms", part: Entry | None}."""
+    aligned = aligned_parts(score, parts)
     out = []
     if aligned is not None:
         for i, ref in enumerate(score.parts[aligned[0]]):
             pos = {"time_ms": ref.end * 1000.0,
                    "duration_ms": max((score.parts[p][i].end - score.parts[p][i].start) for p in aligned) * 1000.0}
-            for part in (*LIMB_COLUMNS.values(), "torso"):
+            for part in parts:
                 pos[part] = score.parts[part][i] if part in aligned else None
             out.append(pos)
         return out
-    relevant = [p for p in (*LIMB_COLUMNS.values(), "torso") if score.parts.get(p)]
+    relevant = [p for p in parts if score.parts.get(p)]
     times = sorted({e.end for p in relevant for e in score.parts[p]})
     for t in times:
         pos = {"time_ms": t * 1000.0}
         durations = [e.end - e.start for p in relevant for e in score.parts[p] if e.end == t]
         pos["duration_ms"] = max(durations) * 1000.0
-        for part in (*LIMB_COLUMNS.values(), "torso"):
+        for part in parts:
             entries = score.parts.get(part) or []
             pos[part] = (score.state_at(part, t) or entries[0]) if entries else None
         out.append(pos)
@@ -296,7 +301,7 @@ def to_data(score: Score) -> tuple[dict, int]:
                                             options.get("end_marker") and n == len(order) - 1)]
         for col, part in LIMB_COLUMNS.items():
             e = pos[part]
-            entry[col] = _symbol_words(e.symbol if e is not None and e.symbol is not None else DEFAULT_SYMBOLS[part])
+            entry[col] = symbol_words(e.symbol if e is not None and e.symbol is not None else DEFAULT_SYMBOLS[part])
         torso = pos["torso"]
         deg = torso.rotation_deg if torso is not None and torso.rotation_deg is not None else 0.0
         raw_rot = hint.get("rotation")
