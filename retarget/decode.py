@@ -369,7 +369,8 @@ def _targets(score: Score, robot: RobotModel, t: float) -> tuple[dict[str, np.nd
         if part not in targets and tied in own:
             targets[part] = own[tied].vector()
     torso = score.state_at("torso", t)
-    yaw = np.radians(torso.rotation_deg) if torso is not None and torso.rotation_deg is not None else None
+    # the torso holds its rest yaw until the score turns it (so nothing else, e.g. collision avoidance, twists it)
+    yaw = np.radians(torso.rotation_deg) if torso is not None and torso.rotation_deg is not None else 0.0
     return targets, own, yaw
 
 

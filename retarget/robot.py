@@ -239,9 +239,11 @@ class RobotModel:
 
     def _frame_id(self, name: str, where: str, field: str) -> int:
         """Index of a frame, with an error naming the field where it is absent."""
-        if not self.model.existFrame(name):
+        ids = [i for i, f in enumerate(self.model.frames) if f.name == name]
+        if not ids:
             raise InputError(f"frame '{name}' is not in the model {self.urdf.name}", path=where, field=field)
-        return self.model.getFrameId(name)
+        rank = {pin.FrameType.BODY: 0, pin.FrameType.OP_FRAME: 1, pin.FrameType.FIXED_JOINT: 2}
+        return min(ids, key=lambda i: rank.get(self.model.frames[i].type, 3))
 
     def _check_joint(self, name: str, where: str, field: str) -> str:
         """A movable one-DOF joint of the model, or an error naming the field."""
