@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from retarget import cli
 from retarget.errors import InputError
@@ -353,3 +354,45 @@ def test_convert_bad_input_exit_2_one_line_no_output(tmp_path, name):
     assert len(lines) == 1 and lines[0].startswith("retarget: error: ") and str(path) in lines[0]
     assert "Traceback" not in result.stderr and result.stdout == ""
     assert not out.exists() and list(tmp_path.iterdir()) == [path]
+
+
+# ----------------------------------------------------------------------------- random scores
+
+_symbols = st.builds(Symbol, st.sampled_from(list(Direction)), st.sampled_from(list(Level)))
+
+
+@st.composite
+def _timelines(draw, aligned: bool) -> Score:
+    """Random scores: every part on its own timeline, or all parts on shared Positions (whole ms)."""
+    def times(n: int) -> list[tuple[float, float]]:
+        ends = sorted(draw(st.lists(st.integers(0, 20000), min_size=n, max_size=n)))
+        return [(max(0, e - draw(st.integers(0, 400))) / 1000.0, e / 1000.0) for e in ends]
+    shared = times(draw(st.integers(1, 8)))
+    parts = {}
+    for part in PARTS:
+        span = shared if aligned else times(draw(st.integers(0, 6)))
+        if part == "torso":
+            parts[part] = [Entry(s, e, rotation_deg=draw(st.sampled_from([0.0, -0.0, 30.0, -45.0, 1.91766])))
+                           for s, e in span]
+        else:
+            parts[part] = [Entry(s, e, draw(_symbols)) for s, e in span]
+    return Score(parts=parts, meta={"name": "random"})
+
+
+@settings(max_examples=40, deadline=None)
+@given(_timelines(aligned=False))
+def test_random_scores_round_trip_canonical(score):
+    back = score_json.parse(json.loads(score_to_text(score, "retarget")), Path("r.json"))
+    assert back.parts == score.parts
+    assert [math.copysign(1, e.rotation_deg) for e in back.parts["torso"]] == \
+           [math.copysign(1, e.rotation_deg) for e in score.parts["torso"]]
+
+
+@settings(max_examples=40, deadline=None)
+@given(_timelines(aligned=True))
+def test_random_position_scores_round_trip_labaneditor(score):
+    back = labaneditor.parse(json.loads(score_to_text(score, "labaneditor")), Path("r.json"))
+    for part in labaneditor.COLUMN_PARTS:
+        assert [(round(e.start, 6), round(e.end, 6), e.symbol, e.rotation_deg) for e in back.parts[part]] == \
+               [(round(e.start, 6), round(e.end, 6), e.symbol, e.rotation_deg) for e in score.parts[part]]
+    assert score_to_text(back, "labaneditor") == score_to_text(score, "labaneditor")
