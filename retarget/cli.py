@@ -93,6 +93,105 @@ COMMANDS += [_add_robots, _add_decode]
 
 # --- planning: plan, learn ---
 
+
+def _add_plan(sub) -> None:
+    """`retarget plan SCORE|KEYPOSES.json --robot NAME [...] -o TRAJ.csv|.npz`."""
+    from .plan import METHODS
+
+    p = sub.add_parser("plan", help="plan a trajectory through the key poses (Ruckig; linear/cubic baselines)")
+    p.add_argument("input", help="score file (decoded first) or KEYPOSES.json from `retarget decode`")
+    p.add_argument("--robot", help="robot name or TOML (for KEYPOSES.json default: the robot named in it)")
+    p.add_argument("--rate", type=float, default=100.0, help="control rate in Hz (default 100)")
+    p.add_argument("--method", choices=METHODS, default="ruckig", help="planner (default ruckig)")
+    p.add_argument("--pass-through", action="store_true",
+                   help="pass through key poses without stopping (ruckig; within all limits)")
+    p.add_argument("--dict", dest="dictionary", metavar="FILE",
+                   help="motion dictionary from `retarget learn`: shape segments through observed paths")
+    p.add_argument("-o", "--output", required=True, help="trajectory to write: .csv (time,<joint>,...) or .npz")
+    p.set_defaults(func=_cmd_plan)
+
+
+def _plan_input(path: str, robot_name: str | None):
+    """The robot and key poses of a plan input: KEYPOSES.json as is, a score decoded on the robot."""
+    import json
+    from pathlib import Path
+
+    from .decode import KeyPoses, decode
+    from .errors import InputError
+    from .io import read_score
+    from .robot import RobotModel
+
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        data = None
+    if isinstance(data, dict) and "keyposes" in data:
+        keyposes = KeyPoses.load(path)
+        robot = RobotModel.load(robot_name or keyposes.robot)
+        if robot.name != keyposes.robot:
+            raise InputError(f"key poses are for robot '{keyposes.robot}', not '{robot.name}'", path=path)
+        return robot, keyposes
+    if robot_name is None:
+        raise InputError("--robot is needed to decode a score", path=path)
+    score = read_score(path)
+    robot = RobotModel.load(robot_name)
+    return robot, decode(score, robot)
+
+
+def _cmd_plan(args) -> int:
+    """Decode if needed, plan, write the trajectory, print the stretches."""
+    from pathlib import Path
+
+    from .dictionary import MotionDictionary
+    from .errors import InputError
+    from .plan import plan, robot_via_decoder
+
+    if Path(args.output).suffix.lower() not in (".csv", ".npz"):
+        raise InputError("output must end in .csv or .npz", path=args.output)
+    robot, keyposes = _plan_input(args.input, args.robot)
+    book = MotionDictionary(args.dictionary, readonly=True) if args.dictionary else None
+    try:
+        result = plan(keyposes, robot.limits, rate_hz=args.rate, method=args.method,
+                      pass_through=args.pass_through, dictionary=book,
+                      decoder=robot_via_decoder(robot) if book is not None else None)
+    finally:
+        if book is not None:
+            book.close()
+    result.trajectory.save(args.output)
+    for segment, wanted, got in result.stretches:
+        print(f"segment {segment} ({keyposes.times[segment]:.3f} s -> {keyposes.times[segment + 1]:.3f} s): "
+              f"stretched from {wanted:.3f} s to {got:.3f} s by the joint limits")
+    traj = result.trajectory
+    guided = f", {len(result.guided)} shaped by the dictionary" if book is not None else ""
+    print(f"{args.output}: {len(traj.times)} samples at {args.rate:g} Hz, {traj.times[-1] - traj.times[0]:.3f} s, "
+          f"{len(keyposes.times) - 1} segments ({len(result.stretches)} stretched{guided})")
+    return 0
+
+
+def _add_learn(sub) -> None:
+    """`retarget learn CAPTURE... --dict FILE`."""
+    p = sub.add_parser("learn", help="add the observed transitions of captures to a motion dictionary")
+    p.add_argument("captures", nargs="+", help="capture files (Kinect CSV, BVH, .npz motion)")
+    p.add_argument("--dict", dest="dictionary", metavar="FILE", required=True,
+                   help="motion dictionary (SQLite; created if absent)")
+    p.add_argument("--method", default="paper", help="key-frame method for encoding (default paper)")
+    p.set_defaults(func=_cmd_learn)
+
+
+def _cmd_learn(args) -> int:
+    """Read, encode and learn each capture; print what the dictionary holds."""
+    from .dictionary import learn
+    from .io import read_capture
+
+    with learn((read_capture(c) for c in args.captures), args.dictionary, method=args.method) as book:
+        transitions = book.transitions()
+    print(f"{args.dictionary}: {len(transitions)} transitions, {sum(t[3] for t in transitions)} paths, "
+          f"{sum(t[4] for t in transitions)} observations")
+    return 0
+
+
+COMMANDS += [_add_plan, _add_learn]
+
 # --- streaming: stream, servos ---
 
 # --- demo and bench ---

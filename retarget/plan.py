@@ -12,11 +12,11 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 import ruckig
 
-from .decode import KeyPoses
+from .decode import NEIGHBOUR, Decoder, KeyPoses
 from .errors import InputError, RetargetError
 from .io.atomic import atomic_open, atomic_write_text
 from .notation import Symbol
-from .robot import JointLimits
+from .robot import JointLimits, RobotModel
 
 logger = logging.getLogger(__name__)
 
@@ -101,8 +101,10 @@ METHODS = ("ruckig", "linear", "cubic")
 _EPS_T = 1e-9          # s: durations closer than this to the wanted one are not a stretch
 _PASS_SCALES = (1.0, 0.5, 0.25, 0.0)   # tried fractions of a knot's pass-through velocity, 0 = stop there
 
-# A direction decoder for via poses: (part -> unit body-frame direction, warm-start q) -> q over the key poses' joints.
-ViaDecoder = Callable[[Mapping[str, np.ndarray], np.ndarray], np.ndarray]
+# A direction decoder for via poses: (part -> unit body-frame direction, warm start q, reference q) -> q over the
+# key poses' joints. The warm start is the previous pose on the path, the reference the straight blend of the two
+# key poses at that time (what the targets leave free, such as the torso's turn, follows it).
+ViaDecoder = Callable[[Mapping[str, np.ndarray], np.ndarray, np.ndarray], np.ndarray]
 
 
 @dataclass
@@ -135,17 +137,18 @@ class _Pieces:
     def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, dq, ddq [N, n] at the given times (after the last piece the final state holds)."""
         bounds = np.concatenate(self.bounds, axis=1)
-        p, v, a, j = np.concatenate(self.coeffs, axis=2)
-        n = bounds.shape[0]
-        q, dq, ddq = (np.empty((len(times), n)) for _ in range(3))
-        for d in range(n):
-            idx = np.clip(np.searchsorted(bounds[d], times, side="right") - 1, 0, bounds.shape[1] - 1)
-            dt = times - bounds[d, idx]
-            jd, ad, vd = j[d, idx], a[d, idx], v[d, idx]
-            q[:, d] = p[d, idx] + dt * (vd + dt * (ad / 2.0 + dt * jd / 6.0))
-            dq[:, d] = vd + dt * (ad + dt * jd / 2.0)
-            ddq[:, d] = ad + dt * jd
-        return q, dq, ddq
+        p, v, a, j = (c.ravel() for c in np.concatenate(self.coeffs, axis=2))
+        n, width = bounds.shape
+        # one search for all joints: each joint's phase starts shifted past the previous joint's
+        shift = (np.arange(n) * (bounds.max() - bounds.min() + times.max() - times.min() + 1.0))[:, None]
+        idx = np.searchsorted((bounds + shift).ravel(), (times[None, :] + shift).ravel(), side="right") - 1
+        idx = np.maximum(idx, np.repeat(np.arange(n) * width, len(times)))
+        dt = np.tile(times, n) - bounds.ravel()[idx]
+        jd, ad, vd = j[idx], a[idx], v[idx]
+        q = p[idx] + dt * (vd + dt * (ad / 2.0 + dt * jd / 6.0))
+        dq = vd + dt * (ad + dt * jd / 2.0)
+        ddq = ad + dt * jd
+        return tuple(x.reshape(n, len(times)).T for x in (q, dq, ddq))
 
 
 @dataclass
@@ -400,13 +403,14 @@ def _segment_vias(keyposes: KeyPoses, k: int, q: np.ndarray, lim: _Limits, dicti
         return None
     out, warm = [], q[k]
     for s in fractions:
+        reference = (1.0 - s) * q[k] + s * q[k + 1]
         targets = {}
         for part, (a, b) in ends.items():
             d = _via_directions(paths[part], a, b, s) if part in paths else _nlerp(a, b, s)
             if d is not None:
                 targets[part] = d
         try:
-            warm = np.clip(np.asarray(decoder(targets, warm), float), lim.lower, lim.upper)
+            warm = np.clip(np.asarray(decoder(targets, warm, reference), float), lim.lower, lim.upper)
         except RetargetError as exc:
             logger.warning("segment %d: via pose not decodable (%s); planning it without the dictionary", k, exc)
             return None
@@ -453,3 +457,24 @@ def plan(keyposes: KeyPoses, limits: JointLimits, rate_hz: float = 100.0, method
     qs, dqs, ddqs = pieces.sample(times)
     trajectory = Trajectory(list(keyposes.joint_names), times, np.clip(qs, lim.lower, lim.upper), dqs, ddqs)
     return PlanResult(trajectory, stretches, key_times, guided)
+
+
+def robot_via_decoder(robot: RobotModel, **options) -> ViaDecoder:
+    """Via poses solved by the robot's own decoder, parts without a target tied to their neighbour as for key poses."""
+    decoder = Decoder(robot, **options)
+
+    def solve(targets: Mapping[str, np.ndarray], warm: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        full = {part: d for part, d in targets.items() if part in robot.parts}
+        for part in robot.parts:
+            tied = part
+            while tied not in targets and tied in NEIGHBOUR:
+                tied = NEIGHBOUR[tied]
+            if part not in full and tied in targets:
+                full[part] = targets[tied]
+        yaw = None
+        if decoder.yaw_index is not None:
+            i = decoder.yaw_index
+            yaw = decoder.yaw_sign * (reference[i] - robot.rest[i])
+        return decoder.solve(full, warm, yaw).q
+
+    return solve

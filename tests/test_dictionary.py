@@ -125,7 +125,7 @@ def test_learn_from_real_captures(tmp_path, shared_data):
     again.close()
 
 
-def direction_decoder(targets, warm):
+def direction_decoder(targets, warm, reference):
     """A toy robot whose three joints are the right forearm's direction components."""
     return np.asarray(targets["right_forearm"], float)
 
