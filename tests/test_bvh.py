@@ -190,6 +190,43 @@ def test_biped_scheme():
     assert m.joint("wrist_left")[1] == pytest.approx([0.17, 1.18, 0.25])
 
 
+def test_unreal_scheme_ik_bones_are_not_hands():
+    m = bvh.read(DATA / "unreal_ik_zup.bvh")
+    assert rig(m, "wrist_left") == ["hand_l"]  # not ik_hand_l, which hangs off the root
+    assert rig(m, "elbow_left") == ["lowerarm_l"] and rig(m, "shoulder_left") == ["upperarm_l"]
+    assert rig(m, "spine_shoulder") == ["clavicle_l", "clavicle_r"] and rig(m, "foot_right") == ["ball_r"]
+    assert m.up_axis == "z" and m.meta["units"] == "cm"
+    # frame 1: upper arm down (Y=-90), forearm forward to +y (Z=-90); the mannequin's left is -x
+    assert m.joint("elbow_left")[1] == pytest.approx([-0.18, 0.0, 1.12])
+    assert m.joint("wrist_left")[1] == pytest.approx([-0.18, 0.25, 1.12])
+
+
+def test_cmu_asf_scheme():
+    m = bvh.read(DATA / "cmu_asf.bvh")
+    assert [rig(m, j)[0] for j in ("shoulder_left", "elbow_left", "wrist_left", "hand_left", "hand_tip_left")] == [
+        "lhumerus", "lradius", "lwrist", "lhand", "lfingers/End Site"]
+    assert [rig(m, j)[0] for j in ("hip_right", "knee_right", "ankle_right", "foot_right", "spine_base")] == [
+        "rfemur", "rtibia", "rfoot", "rtoes", "hip"]
+    assert m.meta["units"] == "inch"
+    assert m.joint("wrist_left")[1] == pytest.approx(np.array([7.2, 39.0, 9.0]) * 0.0254)
+
+
+@pytest.mark.parametrize("name, forward", [
+    ("cmu_zxy", [0, 0, 1]), ("mixamo_prefix", [0, 0, 1]), ("cc_base_zup", [0, -1, 0]),
+    ("twist_inches_xyz", [0, 0, 1]), ("biped", [0, 0, 1]), ("unreal_ik_zup", [0, 1, 0]), ("cmu_asf", [0, 0, 1]),
+])
+def test_rest_pose_body_frame_faces_the_toes(name, forward):
+    m = bvh.read(DATA / f"{name}.bvh")
+    _, frames = body_frames(m.joint("shoulder_left"), m.joint("shoulder_right"), m.joint("spine_base"),
+                            m.joint("spine_shoulder"))
+    assert frames[0, :, 0] == pytest.approx(forward, abs=1e-9)
+    toes = m.joint("foot_left")[0] - m.joint("ankle_left")[0]
+    assert toes @ frames[0, :, 0] > 0
+    up = np.zeros(3)
+    up["xyz".index(m.up_axis)] = 1.0
+    assert frames[0, :, 2] == pytest.approx(up, abs=1e-9)
+
+
 @pytest.mark.parametrize("name, side, body, twist", [
     ("mixamorig:LeftForeArm", "left", "forearm", False),
     ("mixamorig1:RightHandIndex1", "right", "handindex1", False),
@@ -209,7 +246,7 @@ def test_biped_scheme():
 ])
 def test_rig_name_split(name, side, body, twist):
     info = bvh.RigName.of(name)
-    assert (info.side, info.body, info.twist) == (side, body, twist)
+    assert (info.side, info.body, info.helper) == (side, body, twist)
 
 
 def _chain_text(names: list[str], channels: str = "Zrotation Xrotation Yrotation") -> str:

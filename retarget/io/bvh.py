@@ -354,7 +354,7 @@ def forward_kinematics(skeleton: Skeleton, frames: np.ndarray, joints: list[int]
                 pos = positions[parent] + np.einsum("tij,tj->ti", parent_r, local_t)
             rot = parent_r if local_r is None else (local_r if parent_r is None else parent_r @ local_r)
             pending_children[parent] -= 1
-            if pending_children[parent] == 0 and parent not in slots:
+            if pending_children[parent] == 0:
                 del rotations[parent], positions[parent]
         rotations[j], positions[j] = rot, pos
         for slot in slots.get(j, []):
@@ -382,23 +382,24 @@ _BODY_WORDS = ("humerus", "radius", "wrist", "hand", "clavicle", "collar", "shld
                "upperarm", "uparm", "arm", "femur", "tibia", "foot", "toes", "toe", "thigh", "shin", "hip",
                "knee", "ankle", "elbow", "upleg", "leg", "thumb", "fingers", "finger", "index", "middle")
 _TWIST = ("twist", "roll", "share", "helper")
-_END = ("end", "nub", "tip", "top", "site")
+_CONTROL = {"ik", "fk", "ctrl", "control", "pole", "target", "aux"}
+_END = {"end", "nub", "tip", "top", "site"}
 _FINGERS = {"thumb": ("thumb", "finger0"), "index": ("index", "finger1"),
             "middle": ("middle", "mid", "finger2"), "finger": ("finger", "ring", "pinky", "pinkie", "little")}
 
 
 @dataclass(frozen=True)
 class RigName:
-    """A rig joint name split into its side (left/right/None) and its body word without prefix or side."""
+    """A rig joint name split into its side (left/right/None) and its words without prefix or side."""
 
     side: str | None
-    body: str
+    words: tuple[str, ...]
 
     @classmethod
     def of(cls, name: str) -> "RigName":
         """Split a rig name such as 'mixamorig:LeftForeArm', 'CC_Base_L_Hand', 'Bip01 R UpperArm', 'lhumerus'."""
         if name.endswith("/" + END_SITE):
-            return cls(None, "site")
+            return cls(None, ("site",))
         low = [t.lower() for t in _TOKEN_RE.findall(re.split(r"[:|]", name)[-1])]
         stripped = False
         while low and (low[0] in _PREFIX_TOKENS or (stripped and low[0].isdigit())):
@@ -417,21 +418,26 @@ class RigName:
                 if rest[0].startswith(glued) and tail.startswith(_BODY_WORDS):
                     side, rest[0] = which, tail
                     break
-        return cls(side, "".join(rest))
+        return cls(side, tuple(rest))
+
+    @property
+    def body(self) -> str:
+        """The words run together ('forearm', 'handindex1')."""
+        return "".join(self.words)
 
     def has(self, *words: str) -> bool:
         """Whether the body word contains any of these."""
         return any(w in self.body for w in words)
 
     @property
-    def twist(self) -> bool:
-        """A twist/roll/helper bone, never a joint of the main chain."""
-        return self.has(*_TWIST)
+    def helper(self) -> bool:
+        """A twist/roll/IK/control bone: never a joint of the main chain."""
+        return self.has(*_TWIST) or any(w in _CONTROL for w in self.words)
 
     @property
     def end(self) -> bool:
-        """An end marker (End Site, '..._End', 'HeadTop_End', 'Nub', 'HandTip')."""
-        return self.body.endswith(_END) or self.body == ""
+        """An end marker (End Site, '..._End', 'HeadTop_End', 'Finger0Nub', 'HandTip')."""
+        return not self.words or self.words[-1] in _END
 
     def finger(self) -> str | None:
         """Which finger the name is of (thumb, index, middle, finger) or None."""
@@ -448,6 +454,7 @@ class _Rig:
         self.sk = skeleton
         self.info = [RigName.of(n) for n in skeleton.names]
         self.depth = [skeleton.depth(j) for j in range(skeleton.n_joints)]
+        self.kids = [skeleton.children(j) for j in range(skeleton.n_joints)]
         self.found: dict[str, list[int]] = {}
 
     def _shallowest(self, candidates: list[int]) -> int | None:
@@ -455,9 +462,9 @@ class _Rig:
         return min(candidates, key=lambda j: (self.depth[j], j)) if candidates else None
 
     def _up(self, j: int) -> int | None:
-        """The nearest ancestor of j that is not a twist bone."""
+        """The nearest ancestor of j that is not a helper (twist, IK) bone."""
         for a in self.sk.ancestors(j):
-            if not self.info[a].twist:
+            if not self.info[a].helper:
                 return a
         return None
 
@@ -473,19 +480,29 @@ class _Rig:
 
     def _descendants(self, j: int) -> list[int]:
         """All descendants of j."""
-        return [k for k in range(j + 1, self.sk.n_joints) if j in self.sk.ancestors(k)]
+        out, todo = [], list(self.kids[j])
+        while todo:
+            k = todo.pop()
+            out.append(k)
+            todo.extend(self.kids[k])
+        return out
 
     def _leaf(self, j: int) -> int:
-        """Follow the first non-twist child down to a leaf (an End Site where there is one)."""
+        """Follow the first non-helper child down to a leaf (an End Site where there is one)."""
         while True:
-            kids = [k for k in self.sk.children(j) if not self.info[k].twist]
+            kids = [k for k in self.kids[j] if not self.info[k].helper]
             if not kids:
                 return j
             j = kids[0]
 
     def _named(self, side: str | None, accept) -> list[int]:
-        """Non-twist joints on a side (None: no side) whose name passes `accept`."""
-        return [j for j, info in enumerate(self.info) if info.side == side and not info.twist and accept(info)]
+        """Non-helper joints on a side (None: no side) whose name passes `accept`; those whose parent is on
+        the same side (in a limb chain, unlike a stray 'ik_hand_l') are preferred where there are any."""
+        named = [j for j, info in enumerate(self.info) if info.side == side and not info.helper and accept(info)]
+        if side is None:
+            return named
+        chained = [j for j in named if (up := self._up(j)) is not None and self.info[up].side == side]
+        return chained or named
 
     def _arm(self, side: str) -> None:
         """Wrist from its name; elbow, shoulder and clavicle as its chain up; hand, tip and thumb below it."""
@@ -513,7 +530,7 @@ class _Rig:
                 if clavicle is not None and self.info[clavicle].side == side:
                     self.found["_clavicle" + s] = [clavicle]
         hand = palm if palm is not None else wrist
-        below = [k for k in self._descendants(wrist) if not self.info[k].twist]
+        below = [k for k in self._descendants(wrist) if not self.info[k].helper]
         fingers = {kind: self._shallowest([k for k in below if self.info[k].finger() == kind])
                    for kind in _FINGERS}
         if palm is None:
@@ -524,7 +541,7 @@ class _Rig:
             self.found["hand" + s] = [palm]
         tip_root = next((fingers[k] for k in ("middle", "index", "finger") if fingers[k] is not None), None)
         if tip_root is None:
-            ends = [k for k in self.sk.children(hand) if self.info[k].end]
+            ends = [k for k in self.kids[hand] if self.info[k].end]
             tip_root = ends[0] if ends else None
         if tip_root is not None:
             self.found["hand_tip" + s] = [self._leaf(tip_root)]
@@ -545,7 +562,7 @@ class _Rig:
         if hip is None or self.info[knee].side != side or self.info[hip].side != side:
             return
         self.found.update({"ankle" + s: [ankle], "knee" + s: [knee], "hip" + s: [hip]})
-        kids = [k for k in self.sk.children(ankle) if not self.info[k].twist]
+        kids = [k for k in self.kids[ankle] if not self.info[k].helper]
         toes = [k for k in kids if self.info[k].has("toe", "ball")]
         if toes or kids:
             self.found["foot" + s] = [(toes or kids)[0]]
@@ -575,16 +592,18 @@ class _Rig:
         bottom = rest[f["spine_base"][0]]
         middle = 0.5 * (bottom + rest[f["spine_shoulder"]].mean(axis=0))
         spine = [j for j in [chest] + self.sk.ancestors(chest)
-                 if f["spine_base"][0] in self.sk.ancestors(j) and not self.info[j].twist]
+                 if f["spine_base"][0] in self.sk.ancestors(j) and not self.info[j].helper]
         if spine:
             f["spine_mid"] = [min(spine, key=lambda j: np.linalg.norm(rest[j] - middle))]
         head = self._shallowest([j for j, i in enumerate(self.info)
                                  if i.side is None and i.has("head") and not i.end])
         necks = [j for j, i in enumerate(self.info) if i.side is None and i.has("neck") and not i.end]
-        neck = self._shallowest([j for j in necks if not self.info[j].twist]) or self._shallowest(necks)
+        neck = self._shallowest([j for j in necks if not self.info[j].helper])
+        if neck is None:
+            neck = self._shallowest(necks)  # Character Creator's neck bones are all called NeckTwist
         if head is None:
             return
-        ends = [k for k in self.sk.children(head) if self.info[k].end]
+        ends = [k for k in self.kids[head] if self.info[k].end]
         top = ends[0] if ends else None
         if neck is not None:
             f["neck"], f["head"] = [neck], [top if top is not None else head]
@@ -623,8 +642,8 @@ def find_joints(skeleton: Skeleton, mapping: dict[str, str] | None = None,
     if missing:
         rig = [n for n, e in zip(skeleton.names, skeleton.end_site) if not e]
         raise InputError(f"could not find the joints {', '.join(missing)} in this rig (its joints: {', '.join(rig)}); "
-                         f"give an explicit mapping from rig names to joints, e.g. "
-                         f"mapping={{'{rig[min(1, len(rig) - 1)]}': '{missing[0]}', ...}}", path=path)
+                         f"give an explicit mapping (rig joint name -> canonical joint), e.g. "
+                         f"mapping={{'<rig joint>': '{missing[0]}', ...}}", path=path)
     return found
 
 
