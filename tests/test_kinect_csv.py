@@ -210,3 +210,11 @@ def test_blank_lines_are_ignored_and_line_numbers_stay_true(tmp_path):
     rows = _good_rows()
     text = "\n".join(",".join(r) + "," for r in rows[:2]) + "\n\n" + ",".join(rows[2][:10]) + ",\n"
     _bad(tmp_path, [], "truncated", 4, text=text)
+
+
+@pytest.mark.parametrize("blank", ["", " "])
+def test_blank_field(tmp_path, blank):
+    rows = _good_rows()
+    rows[2][1 + 4 * 3 + 2] = blank
+    err = _bad(tmp_path, rows, "not a number", 3)
+    assert err.field == "head z"

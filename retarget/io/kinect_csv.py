@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import re
 import warnings
 from pathlib import Path
 
@@ -23,6 +24,7 @@ ARM_JOINTS = ("shoulder_left", "elbow_left", "wrist_left", "shoulder_right", "el
 # An interval longer than this many nominal frame periods counts as dropped frames.
 DROP_THRESHOLD_PERIODS = 1.5
 _COMPONENTS = ("x", "y", "z", "tracking state")
+_BLANK_FIELD = re.compile(r"(?:^|,)\s*(?:,|$)")
 
 
 def _field_name(column: int) -> str:
@@ -33,12 +35,10 @@ def _field_name(column: int) -> str:
     return f"{KINECT_JOINTS[joint]} {_COMPONENTS[component]}"
 
 
-def _split(line: str) -> list[str]:
-    """Fields of one row; the writer's trailing comma is optional."""
-    fields = line.split(",")
-    if fields and fields[-1].strip() == "":
-        fields.pop()
-    return fields
+def _strip_trailing_comma(line: str) -> str:
+    """A row without the writer's trailing comma (which is optional)."""
+    line = line.rstrip()
+    return line[:-1] if line.endswith(",") else line
 
 
 def _check_row(fields: list[str], path: Path, line: int) -> None:
@@ -72,20 +72,23 @@ def _parse_table(path: Path) -> tuple[np.ndarray, list[int]]:
     if not numbered:
         raise InputError("empty file: no frames", path=path)
     line_numbers = [n for n, _ in numbered]
-    rows = [_split(ln) for _, ln in numbered]
-    bad_count = next((k for k, r in enumerate(rows) if len(r) != FIELDS_PER_ROW), None)
-    if bad_count is not None:
-        _check_row(rows[bad_count], path, line_numbers[bad_count])
-    joined = ",".join(",".join(r) for r in rows)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)
-            flat = np.fromstring(joined, sep=",")  # fast C parser; garbage is located row by row below
-    except ValueError:
-        flat = np.empty(0)
+    rows = [_strip_trailing_comma(ln) for _, ln in numbered]
+    for k, row in enumerate(rows):
+        if row.count(",") != FIELDS_PER_ROW - 1:
+            _check_row(row.split(","), path, line_numbers[k])
+    joined = ",".join(rows)
+    flat = np.empty(0)
+    if not _BLANK_FIELD.search(joined):  # numpy's parser reads a blank field as -1
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)
+                flat = np.fromstring(joined, sep=",")  # fast C parser; bad rows are located below
+        except ValueError:
+            pass
     if flat.size != len(rows) * FIELDS_PER_ROW or not np.all(np.isfinite(flat)):
-        for k, r in enumerate(rows):
-            _check_row(r, path, line_numbers[k])
+        for k, row in enumerate(rows):
+            _check_row(row.split(","), path, line_numbers[k])
+        raise InputError("cannot parse the file as Kinect CSV", path=path)
     return flat.reshape(len(rows), FIELDS_PER_ROW), line_numbers
 
 
@@ -191,10 +194,10 @@ def write(motion: Motion, path: str | Path, start_ticks: int | None = None,
     if not np.all(np.isfinite(pos)):
         raise InputError("positions contain NaN or infinity", path=path)
     states = tracking_states(motion.confidence[:, order])
-    fmt = repr if precision is None else (lambda x, p=precision: f"{x:.{p}g}")
+    value = "%r" if precision is None else f"%.{int(precision)}g"
+    row_format = "%d," + f"{value},{value},{value},%d," * N_JOINTS + "\n"
+    table = np.empty((motion.n_frames, FIELDS_PER_ROW))
+    table[:, 0] = ticks  # exact: ticks stay far below 2**53
+    table[:, 1:] = np.concatenate([pos, states[:, :, None]], axis=2).reshape(motion.n_frames, -1)
     with atomic_open(path, "w", encoding="utf-8", newline="\n") as handle:
-        for t, frame, state in zip(ticks.tolist(), pos.tolist(), states.tolist()):
-            cells = [str(t)]
-            for (x, y, z), s in zip(frame, state):
-                cells += [fmt(x), fmt(y), fmt(z), str(s)]
-            handle.write(",".join(cells) + ",\n")
+        handle.writelines(row_format % tuple(row) for row in table.tolist())
