@@ -234,16 +234,15 @@ class _RuckigChain:
         self.inp.max_velocity = lim.velocity.tolist()
         self.inp.max_acceleration = lim.acceleration.tolist()
         self.inp.max_jerk = lim.jerk.tolist()
-        self.inp.current_acceleration = [0.0] * n
         self.inp.target_acceleration = [0.0] * n
         self.traj = ruckig.Trajectory(n)
         self.probe = ruckig.Trajectory(n)
 
-    def solve(self, q0: np.ndarray, v0: np.ndarray, q1: np.ndarray, v1: np.ndarray, wanted: float,
+    def solve(self, start: np.ndarray, q1: np.ndarray, v1: np.ndarray, wanted: float,
               out: "ruckig.Trajectory") -> float:
-        """Compute one segment into `out` taking at least `wanted` s; returns its duration."""
+        """Compute one segment from start = [q, dq, ddq] into `out`, taking at least `wanted` s; its duration."""
         inp = self.inp
-        inp.current_position, inp.current_velocity = q0.tolist(), v0.tolist()
+        inp.current_position, inp.current_velocity, inp.current_acceleration = start.tolist()
         inp.target_position, inp.target_velocity = q1.tolist(), v1.tolist()
         inp.minimum_duration = max(float(wanted), 0.0)
         result = self.otg.calculate(inp, out)
@@ -276,32 +275,35 @@ class _RuckigChain:
         target = _knot_velocities(wp, self.lim)
         n_spans = len(wp.wanted)
         durations = np.zeros(n_spans)
-        v_start = np.zeros(len(self.lim.lower))
+        zero = np.zeros(len(self.lim.lower))
+        # Each span starts from the previous one's actual end state (Ruckig meets targets to ~1e-9), so the
+        # chain stays continuous in position, velocity and acceleration.
+        start = np.stack([wp.q[0], zero, zero])
         t = t0
         for s in range(n_spans):
-            q0, q1 = wp.q[s], wp.q[s + 1]
+            q1 = wp.q[s + 1]
             last = s + 1 == n_spans
-            chosen = None
             for scale in (_PASS_SCALES if np.any(target[s + 1]) else (0.0,)):
                 v_end = target[s + 1] * scale
-                duration = self.solve(q0, v_start, q1, v_end, wp.wanted[s], self.traj)
+                duration = self.solve(start, q1, v_end, wp.wanted[s], self.traj)
                 if scale == 0.0:
-                    chosen = v_end
                     break
                 if not self.within(wp.wanted[s], duration, self.traj):
                     continue
                 # Look ahead: from this end state the next span must still be able to stop in time and limits.
-                if not last:
-                    ahead = self.solve(q1, v_end, wp.q[s + 2], np.zeros_like(v_end), wp.wanted[s + 1], self.probe)
-                    if not self.within(wp.wanted[s + 1], ahead, self.probe):
-                        continue
-                chosen = v_end
-                break
+                if last:
+                    break
+                ahead = self.solve(np.stack([q1, v_end, zero]), wp.q[s + 2], zero, wp.wanted[s + 1], self.probe)
+                if self.within(wp.wanted[s + 1], ahead, self.probe):
+                    break
             bounds, coeffs = self.pieces(t, duration, self.traj)
             pieces.add(t, duration, bounds, coeffs)
             durations[s] = duration
             t += duration
-            v_start = chosen
+            end = coeffs[:3, :, -1]
+            start = np.stack([np.clip(end[0], self.lim.lower, self.lim.upper),
+                              np.clip(end[1], -self.lim.velocity, self.lim.velocity),
+                              np.clip(end[2], -self.lim.acceleration, self.lim.acceleration)])
         return durations
 
 

@@ -15,6 +15,7 @@ from retarget.errors import InputError
 from retarget.notation import Entry, Score, Symbol
 from retarget.plan import plan
 from retarget.robot import JointLimits
+from test_plan import RUCKIG_PRECISION, assert_within_limits
 
 FWD = Symbol("forward", "middle")
 LEFT = Symbol("left", "middle")
@@ -154,9 +155,8 @@ def test_planner_follows_the_most_likely_stored_path(tmp_path):
     assert plain.trajectory.q[mid, 2] == pytest.approx(0.0, abs=1e-9)   # the direct move stays level
     for t, qk in zip(keyposes.times, keyposes.q):  # key poses still reached at the score's times
         i = int(np.argmin(np.abs(traj.times - t)))
-        assert np.allclose(traj.q[i], qk, atol=1e-9)
+        assert np.allclose(traj.q[i], qk, atol=RUCKIG_PRECISION)
     # the unguided segment (LEFT -> FWD) is plain Ruckig
     later = traj.times >= 4.0 - 1e-9
-    assert np.allclose(traj.q[later], plain.trajectory.q[later], atol=1e-12)
-    from test_plan import assert_within_limits
+    assert np.allclose(traj.q[later], plain.trajectory.q[later], atol=2 * RUCKIG_PRECISION)
     assert_within_limits(traj, limits)

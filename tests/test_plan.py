@@ -15,6 +15,7 @@ from retarget.plan import Trajectory, plan
 from retarget.robot import JointLimits
 
 EPS = np.finfo(float).eps
+RUCKIG_PRECISION = 1e-8   # rad: Ruckig meets a target position to this (its p_precision)
 
 
 def make_limits(names, lower, upper, velocity, acceleration, jerk) -> JointLimits:
@@ -82,7 +83,7 @@ def assert_keyposes_reached(result, keyposes: KeyPoses, limits: JointLimits) -> 
         i = int(np.argmin(np.abs(traj.times - t)))
         tau = abs(traj.times[i] - t)
         # at rest with zero acceleration, |q(t +- tau) - q_k| <= j_max tau^3 / 6
-        assert np.all(np.abs(traj.q[i] - keyposes.q[k]) <= jerk * tau ** 3 / 6 + 1e-9)
+        assert np.all(np.abs(traj.q[i] - keyposes.q[k]) <= jerk * tau ** 3 / 6 + RUCKIG_PRECISION)
 
 
 @settings(max_examples=40, deadline=None)
@@ -134,7 +135,7 @@ def test_keyposes_reached_exactly_at_score_times_when_nothing_stretches():
         for t, qk in zip(times, q):
             i = int(np.argmin(np.abs(traj.times - t)))
             assert traj.times[i] == pytest.approx(t, abs=1e-9)
-            assert np.allclose(traj.q[i], qk, atol=1e-9)
+            assert np.allclose(traj.q[i], qk, atol=RUCKIG_PRECISION)
         assert traj.times[-1] == pytest.approx(3.2)
 
 
@@ -174,7 +175,7 @@ def test_pass_through_keeps_moving_and_stays_within_limits():
     assert np.all(traj.dq[at[1:4], 0] > 0.1)                          # pass-through does not stop joint a ...
     assert np.all(np.abs(traj.dq[[at[0], at[-1]]]) < 1e-9)            # ... but starts and ends at rest
     assert abs(traj.dq[at[3], 1]) < 1e-9                              # b turns round at its peak: zero there
-    assert np.allclose(traj.q[at], q, atol=1e-9)                      # and still passes every key pose
+    assert np.allclose(traj.q[at], q, atol=RUCKIG_PRECISION)          # and still passes every key pose
 
 
 def test_pass_through_never_overshoots_a_limit():
