@@ -171,3 +171,19 @@ def test_valley_run_filter_agrees_with_plain_removal(values, data):
         for j in inside[1:-1]:
             plain.remove(j)
     assert le.valleys(y, runs) == plain
+
+
+def test_capture_without_ticks_keeps_its_own_times():
+    """BVH-like input (120 fps, no Kinect ticks): LabanEditor's non-Kinect branch, times in whole ms."""
+    from retarget.motion import KINECT_JOINTS
+
+    rng = np.random.default_rng(1)
+    times = np.arange(240) / 120.0
+    positions = np.cumsum(rng.normal(scale=0.01, size=(240, 25, 3)), axis=0)
+    positions[:, KINECT_JOINTS.index("shoulder_left")] += [-0.2, 0.0, 0.0]
+    positions[:, KINECT_JOINTS.index("spine_mid")] += [0.0, -0.3, 0.0]
+    frames = le.load_frames(Motion(positions, times, KINECT_JOINTS))
+    assert frames.times_ms[:4].tolist() == [1, 8, 17, 25]
+    assert not frames.filled.any()
+    score = le.encode(Motion(positions, times, KINECT_JOINTS), "parallel")
+    assert score.parts["head"][-1].end == pytest.approx(times[-1], abs=1e-3)

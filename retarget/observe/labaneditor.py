@@ -24,6 +24,8 @@ labanotation/alg*.py, labanProcessor.py, tool/*.py), rewritten with numpy:
   frame ("-1") unless it is a key frame; the initial Position LabanEditor also builds is overwritten in its
   JSON (both are keyed "Position0"), so it never appears. Head is always Forward/Normal, rotation ToLeft 0.
 - naive: every (gap-filled) frame is a Position, times written as floats ("34.0").
+
+A capture without Kinect ticks (BVH, .npz) uses the loader's non-Kinect branch: its own times in ms.
 """
 
 from __future__ import annotations
@@ -82,20 +84,25 @@ class KeyFrames:
 
 # ----------------------------------------------------------------------------- loading
 
-def _ticks(motion: Motion) -> np.ndarray:
-    """Raw Kinect ticks (meta['ticks']), or the times in ticks where the capture has none."""
-    ticks = motion.meta.get("ticks")
-    if ticks is not None and len(ticks) == motion.n_frames:
-        return np.asarray(ticks, dtype=np.int64)
-    return np.rint((motion.times - motion.times[0]) * 1e7).astype(np.int64)
-
-
 def load_frames(motion: Motion) -> Frames:
-    """LabanEditor's loader: Python-2 integer time arithmetic and its linear gap filling."""
+    """LabanEditor's loader: Kinect ticks get its Python-2 integer time arithmetic and gap filling.
+
+    A capture without raw Kinect ticks in meta['ticks'] (BVH, .npz, in-memory) takes the loader's other
+    branch: frame times are the capture's own, in integer ms from the first frame (which is at 1 ms),
+    and nothing is filled.
+    """
     if motion.n_frames < 2:
         raise InputError("LabanEditor's key-frame modes need at least 2 frames", path=motion.source or None)
     tracks = {name: motion.joint(name) for name in _JOINTS}
-    gap_ms = np.diff(_ticks(motion)) // TICKS_PER_MS
+    ticks = motion.meta.get("ticks")
+    if ticks is None or len(ticks) != motion.n_frames:
+        times = np.rint((motion.times - motion.times[0]) * 1000.0).astype(np.int64)
+        times[0] = 1
+        if np.any(np.diff(times) <= 0):
+            raise InputError("frames closer than 1 ms apart (LabanEditor counts whole milliseconds)",
+                             path=motion.source or None)
+        return Frames(times_ms=times, joints=tracks, filled=np.zeros(motion.n_frames, dtype=bool))
+    gap_ms = np.diff(np.asarray(ticks, dtype=np.int64)) // TICKS_PER_MS
     steps = np.maximum(gap_ms // 30, 1)
     real_ms = 1 + FRAME_MS * np.concatenate([[0], np.cumsum(steps)])
     inserted = np.where(gap_ms > GAP_FILL_MS, gap_ms // 30 - 1, 0)
