@@ -186,3 +186,15 @@ def test_table_lookup_is_only_for_the_kits_robots():
     other = RobotModel.from_urdf(URDFS["lfo9"], body_frame="chest", name="other")
     with pytest.raises(RetargetError, match="no lookup table"):
         tl.table_keyposes(_score({}), other)
+
+
+def test_table_lookup_keeps_the_last_shoulder_pitch_where_the_arm_points_straight_sideways():
+    tl = _table_module()
+    r = RobotModel.load("gesturebot")
+    score = Score(parts={"left_upper_arm": [Entry(0.0, 1.0, Symbol("forward", "middle")),
+                                            Entry(1.0, 2.0, Symbol("left", "middle"))]})
+    kp = tl.table_keyposes(score, r)
+    pitch = np.degrees(kp.q[:, kp.joint_names.index("l_shoulder_pitch")])
+    # forward/middle puts the pitch at -90; left/middle leaves atan2 undefined and the kit reuses -90.
+    assert pitch == pytest.approx([-90.0, -90.0])
+    assert kp.parts[1]["left_upper_arm"]["achieved"] == ["left", "middle"]

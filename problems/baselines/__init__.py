@@ -1,0 +1,1 @@
+"""Baselines the decode benchmark measures the QP decoder against."""
