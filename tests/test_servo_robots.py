@@ -195,6 +195,7 @@ def test_table_lookup_keeps_the_last_shoulder_pitch_where_the_arm_points_straigh
                                             Entry(1.0, 2.0, Symbol("left", "middle"))]})
     kp = tl.table_keyposes(score, r)
     pitch = np.degrees(kp.q[:, kp.joint_names.index("l_shoulder_pitch")])
-    # forward/middle puts the pitch at -90; left/middle leaves atan2 undefined and the kit reuses -90.
-    assert pitch == pytest.approx([-90.0, -90.0])
+    # forward/middle puts the pitch at -90; left/middle leaves atan2 undefined and the kit reuses the last
+    # value, which its right arm (hanging, 175 deg) wrote last because both arms share that memory: -5.
+    assert pitch == pytest.approx([-90.0, -5.0])
     assert kp.parts[1]["left_upper_arm"]["achieved"] == ["left", "middle"]
