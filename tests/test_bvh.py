@@ -308,6 +308,11 @@ def test_scale_override_and_bad_scale():
         bvh.read(DATA / "cmu_zxy.bvh", scale=-1.0)
 
 
+def test_mapping_as_text_option():
+    m = bvh.read(DATA / "mixamo_prefix.bvh", mapping="mixamorig:LeftShoulder=shoulder_left")
+    assert rig(m, "shoulder_left") == ["mixamorig:LeftShoulder"]
+
+
 def test_mapping_from_text():
     assert bvh.mapping_from_text("LeftArm=shoulder_left, Bip01 L Hand=wrist_left") == {
         "LeftArm": "shoulder_left", "Bip01 L Hand": "wrist_left"}

@@ -240,28 +240,36 @@ def _parse_motion(lines: list[str], motion: int, n_channels: int, path) -> tuple
     frame_time = _number(m.group(1), path, i + 1, "Frame Time")
     if frame_time <= 0:
         raise InputError(f"Frame Time must be positive, got {frame_time}", path=path, line=i + 1)
-    rows = [(k + 1, lines[k].split()) for k in range(i + 1, len(lines)) if lines[k].strip()]
-    for line, values in rows:
-        if len(values) != n_channels:
-            raise InputError(f"frame has {len(values)} values, expected {n_channels} (from the CHANNELS lines)"
-                             f"{' (file truncated?)' if len(values) < n_channels else ''}", path=path, line=line)
-    if len(rows) != n_frames:
-        where = rows[n_frames][0] if len(rows) > n_frames else frames_line
-        raise InputError(f"Frames says {n_frames} but the file has {len(rows)} frame lines"
-                         f"{' (file truncated?)' if len(rows) < n_frames else ''}", path=path, line=where)
-    if n_frames == 0:
-        raise InputError("the file has no frames", path=path, line=frames_line)
-    try:
-        frames = np.array([v for _, values in rows for v in values], dtype=float).reshape(n_frames, n_channels)
-    except ValueError:
-        for line, values in rows:
+    numbers = [k + 1 for k in range(i + 1, len(lines)) if lines[k].strip()]  # 1-based lines of frame rows
+    rows = [lines[k - 1] for k in numbers]
+    frames = None
+    if rows:
+        try:  # fast path; any malformed row is found and named by the checks below
+            frames = np.loadtxt(rows, dtype=float, comments=None, ndmin=2)
+        except ValueError:
+            frames = None
+    if frames is None or frames.shape[1] != n_channels:
+        for line, row in zip(numbers, rows):
+            values = row.split()
+            if len(values) != n_channels:
+                raise InputError(f"frame has {len(values)} values, expected {n_channels} (from the CHANNELS "
+                                 f"lines){' (file truncated?)' if len(values) < n_channels else ''}",
+                                 path=path, line=line)
             for v in values:
                 _number(v, path, line, "frame value")
-        raise
+        if rows:  # every value is a finite number after all (loadtxt was merely stricter)
+            frames = np.array([[float(v) for v in row.split()] for row in rows])
+    if len(rows) != n_frames:
+        where = numbers[n_frames] if len(rows) > n_frames else frames_line
+        raise InputError(f"Frames says {n_frames} but the file has {len(rows)} frame lines"
+                         f"{' (file truncated?)' if len(rows) < n_frames else ''}", path=path, line=where)
+    if frames is None:
+        raise InputError("the file has no frames", path=path, line=frames_line)
     bad = ~np.isfinite(frames)
     if bad.any():
         r, c = np.argwhere(bad)[0]
-        raise InputError(f"frame value {c + 1} is {rows[r][1][c]} (not a finite number)", path=path, line=rows[r][0])
+        raise InputError(f"frame value {c + 1} is {rows[r].split()[c]} (not a finite number)", path=path,
+                         line=numbers[r])
     return frames, frame_time
 
 
@@ -283,40 +291,52 @@ def parse(text: str, path: str | Path | None = None) -> Bvh:
 # Forward kinematics
 
 
-def _axis_rotations(axis: str, degrees: np.ndarray) -> np.ndarray:
-    """[T, 3, 3] right-handed rotations about a coordinate axis."""
-    a = np.radians(degrees)
-    c, s = np.cos(a), np.sin(a)
-    one, zero = np.ones_like(a), np.zeros_like(a)
-    if axis == "X":
-        rows = [[one, zero, zero], [zero, c, -s], [zero, s, c]]
-    elif axis == "Y":
-        rows = [[c, zero, s], [zero, one, zero], [-s, zero, c]]
-    else:
-        rows = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+Quaternion = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # (w, x, y, z), each [T]
+
+
+def _quat_mul(a: Quaternion, b: Quaternion) -> Quaternion:
+    """Hamilton product a * b, elementwise over frames (the rotation b then a, i.e. matrix A @ B)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _quat_apply(q: Quaternion, v: np.ndarray) -> np.ndarray:
+    """Rotate v ([3] or [3, T]) by the unit quaternions q; [3, T]."""
+    w, x, y, z = q
+    vx, vy, vz = v[0], v[1], v[2]
+    tx, ty, tz = 2 * (y * vz - z * vy), 2 * (z * vx - x * vz), 2 * (x * vy - y * vx)
+    out = np.empty((3, len(w)))
+    out[0] = vx + w * tx + y * tz - z * ty
+    out[1] = vy + w * ty + z * tx - x * tz
+    out[2] = vz + w * tz + x * ty - y * tx
+    return out
 
 
 def local_transforms(skeleton: Skeleton, frames: np.ndarray, j: int,
-                     start: int) -> tuple[np.ndarray | None, np.ndarray]:
-    """Joint j's rotation [T,3,3] (None if it has none) and translation ([3] or [T,3]) relative to its parent.
+                     start: int) -> tuple[Quaternion | None, np.ndarray]:
+    """Joint j's rotations over all frames (None if it has none) and translation ([3] or [3, T]) in its parent.
 
-    Rotations compose in the joint's CHANNELS order (R = R_first @ R_second @ R_third); position channels
-    replace the matching OFFSET components, as for a root whose positions are absolute. `start` is the
-    joint's first column in `frames`.
+    Rotations compose in the joint's CHANNELS order (R = R_first @ R_second @ R_third: intrinsic Euler
+    angles in degrees); position channels replace the matching OFFSET components, as for a root whose
+    positions are absolute. `start` is the joint's first column in `frames`.
     """
-    rotation = None
+    rotation: Quaternion | None = None
     translation = skeleton.offsets[j]
     for k, chan in enumerate(skeleton.channels[j]):
         values = frames[:, start + k]
-        axis = chan[0]
+        axis = "XYZ".index(chan[0])
         if chan.endswith("rotation"):
-            r = _axis_rotations(axis, values)
-            rotation = r if rotation is None else rotation @ r
+            half = np.radians(values) / 2
+            zero = np.zeros_like(half)
+            sin = np.sin(half)
+            q = (np.cos(half), sin if axis == 0 else zero, sin if axis == 1 else zero, sin if axis == 2 else zero)
+            rotation = q if rotation is None else _quat_mul(rotation, q)
         else:
             if translation.ndim == 1:
-                translation = np.repeat(translation[None, :], len(frames), axis=0)
-            translation[:, "XYZ".index(axis)] = values
+                translation = np.repeat(translation[:, None], len(frames), axis=1)
+            translation[axis] = values
     return rotation, translation
 
 
@@ -331,9 +351,9 @@ def forward_kinematics(skeleton: Skeleton, frames: np.ndarray, joints: list[int]
         if skeleton.parents[j] >= 0:
             pending_children[skeleton.parents[j]] += 1
     t = len(frames)
-    rotations: dict[int, np.ndarray | None] = {}
+    rotations: dict[int, Quaternion | None] = {}
     positions: dict[int, np.ndarray] = {}
-    out = np.empty((t, len(wanted), 3))
+    out = np.empty((len(wanted), 3, t))
     slots: dict[int, list[int]] = {}
     for slot, j in enumerate(wanted):
         slots.setdefault(j, []).append(slot)
@@ -342,24 +362,19 @@ def forward_kinematics(skeleton: Skeleton, frames: np.ndarray, joints: list[int]
         local_r, local_t = local_transforms(skeleton, frames, j, starts[j])
         parent = skeleton.parents[j]
         if parent < 0:
-            pos = np.broadcast_to(local_t, (t, 3)).astype(float)
+            pos = np.broadcast_to(local_t.reshape(3, -1), (3, t)).astype(float)
             rot = local_r
         else:
             parent_r = rotations[parent]
-            if parent_r is None:
-                pos = positions[parent] + local_t
-            elif local_t.ndim == 1:
-                pos = positions[parent] + parent_r @ local_t
-            else:
-                pos = positions[parent] + np.einsum("tij,tj->ti", parent_r, local_t)
-            rot = parent_r if local_r is None else (local_r if parent_r is None else parent_r @ local_r)
+            pos = positions[parent] + (local_t.reshape(3, -1) if parent_r is None else _quat_apply(parent_r, local_t))
+            rot = parent_r if local_r is None else (local_r if parent_r is None else _quat_mul(parent_r, local_r))
             pending_children[parent] -= 1
-            if pending_children[parent] == 0:
+            if pending_children[parent] == 0:  # free memory along long files
                 del rotations[parent], positions[parent]
         rotations[j], positions[j] = rot, pos
         for slot in slots.get(j, []):
-            out[:, slot] = pos
-    return out
+            out[slot] = pos
+    return out.transpose(2, 0, 1)
 
 
 def rest_positions(skeleton: Skeleton) -> np.ndarray:
@@ -713,9 +728,14 @@ def to_motion(bvh: Bvh, mapping: dict[str, str] | None = None, scale: float | No
                   source=str(path) if path is not None else "", meta=meta)
 
 
-def read(path: str | Path, mapping: dict[str, str] | None = None, scale: float | None = None) -> Motion:
-    """Read a BVH file into a Motion (metres; body joints found by name rules, `mapping` overrides)."""
+def read(path: str | Path, mapping: dict[str, str] | str | None = None, scale: float | None = None) -> Motion:
+    """Read a BVH file into a Motion (metres; body joints found by name rules, `mapping` overrides).
+
+    `mapping` is rig name -> canonical joint, as a dict or as 'RigName=canonical,...' text (a CLI option).
+    """
     path = Path(path)
+    if isinstance(mapping, str):
+        mapping = mapping_from_text(mapping)
     try:
         text = path.read_text(encoding="utf-8", errors="replace")
     except FileNotFoundError:
