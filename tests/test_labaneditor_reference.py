@@ -183,7 +183,9 @@ def test_capture_without_ticks_keeps_its_own_times():
     positions[:, KINECT_JOINTS.index("shoulder_left")] += [-0.2, 0.0, 0.0]
     positions[:, KINECT_JOINTS.index("spine_mid")] += [0.0, -0.3, 0.0]
     frames = le.load_frames(Motion(positions, times, KINECT_JOINTS))
-    assert frames.times_ms[:4].tolist() == [1, 8, 17, 25]
+    np.testing.assert_allclose(frames.times_ms, 1 + 1000 * times)
     assert not frames.filled.any()
     score = le.encode(Motion(positions, times, KINECT_JOINTS), "parallel")
-    assert score.parts["head"][-1].end == pytest.approx(times[-1], abs=1e-3)
+    assert score.parts["head"][-1].end == pytest.approx(0.001 + times[-1])
+    assert json.loads(score_to_text(score, "labaneditor"))["capture"]["Position0"]["start time"][0] != ""
+

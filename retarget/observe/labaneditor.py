@@ -67,7 +67,7 @@ HEAD_SYMBOL = Symbol(Direction.FORWARD, Level.MIDDLE)
 class Frames:
     """A capture as LabanEditor's loader sees it: integer ms times, joint tracks, which frames it filled."""
 
-    times_ms: np.ndarray  # [N] int
+    times_ms: np.ndarray  # [N] float; whole milliseconds for Kinect ticks
     joints: dict[str, np.ndarray]  # name -> [N, 3]
     filled: np.ndarray  # [N] bool
 
@@ -88,19 +88,16 @@ def load_frames(motion: Motion) -> Frames:
     """LabanEditor's loader: Kinect ticks get its Python-2 integer time arithmetic and gap filling.
 
     A capture without raw Kinect ticks in meta['ticks'] (BVH, .npz, in-memory) takes the loader's other
-    branch: frame times are the capture's own, in integer ms from the first frame (which is at 1 ms),
-    and nothing is filled.
+    branch: frame times are the capture's own, in ms from the first frame (which is at 1 ms), and nothing
+    is filled. (LabanEditor there expects whole-ms input; rounding 30 fps times to whole ms would add
+    a 33/34 ms jitter its velocity terms turn into spurious key frames, so the times stay exact.)
     """
     if motion.n_frames < 2:
         raise InputError("LabanEditor's key-frame modes need at least 2 frames", path=motion.source or None)
     tracks = {name: motion.joint(name) for name in _JOINTS}
     ticks = motion.meta.get("ticks")
     if ticks is None or len(ticks) != motion.n_frames:
-        times = np.rint((motion.times - motion.times[0]) * 1000.0).astype(np.int64)
-        times[0] = 1
-        if np.any(np.diff(times) <= 0):
-            raise InputError("frames closer than 1 ms apart (LabanEditor counts whole milliseconds)",
-                             path=motion.source or None)
+        times = 1.0 + (motion.times - motion.times[0]) * 1000.0
         return Frames(times_ms=times, joints=tracks, filled=np.zeros(motion.n_frames, dtype=bool))
     gap_ms = np.diff(np.asarray(ticks, dtype=np.int64)) // TICKS_PER_MS
     steps = np.maximum(gap_ms // 30, 1)
@@ -118,7 +115,7 @@ def load_frames(motion: Motion) -> Frames:
     for name, xyz in tracks.items():
         a, b = xyz[prev], xyz[real]
         joints[name] = np.where(is_real[:, None], b, a + ((b - a) * j) / n)
-    return Frames(times_ms=times.astype(np.int64), joints=joints, filled=~is_real)
+    return Frames(times_ms=times.astype(float), joints=joints, filled=~is_real)
 
 
 # ----------------------------------------------------------------------------- geometry and cells
@@ -380,7 +377,7 @@ def total_key_frames(frames: Frames, angles: dict, window: int = TOTAL_PARAMS["w
                      sigma: float = TOTAL_PARAMS["sigma"], peak_delta: float = TOTAL_PARAMS["peak_delta"]) -> list[int]:
     """The total-energy mode: peaks of E over both wrists."""
     kernel = gaussian_kernel(window, sigma)
-    times = frames.times_ms.astype(float)
+    times = frames.times_ms
     terms = []
     for wrist in ("wrist_left", "wrist_right"):
         velocity = _backward_difference(times, smooth(frames.joints[wrist], kernel))
@@ -458,7 +455,7 @@ def encode(motion: Motion, method: str, **params) -> Score:
     hints = []
     count = len(found.frames.times_ms)
     for j, duration, key in zip(found.indices, found.durations, found.keys):
-        time_ms = int(found.frames.times_ms[j])
+        time_ms = float(found.frames.times_ms[j])
         end = time_ms / 1000.0
         start = end - max(int(duration), 0) / 1000.0
         for part, _, _ in ARM_COLUMNS:
@@ -466,8 +463,10 @@ def encode(motion: Motion, method: str, **params) -> Score:
             parts[part].append(Entry(start, end, symbol=_SYMBOLS[code // 3, code % 3]))  # place: -1
         parts["head"].append(Entry(start, end, symbol=HEAD_SYMBOL))
         parts["torso"].append(Entry(start, end, rotation_deg=0.0))
-        hints.append({"key": key, "start time": f"{float(time_ms)}" if method == "naive" else str(time_ms),
-                      "duration": duration, "rotation": ["ToLeft", "0"]})
+        hint = {"key": key, "duration": duration, "rotation": ["ToLeft", "0"]}
+        if time_ms.is_integer():  # as LabanEditor writes it; other times are left to the writer
+            hint["start time"] = str(time_ms) if method == "naive" else str(int(time_ms))
+        hints.append(hint)
     name = Path(motion.source).stem if motion.source else "capture"
     meta = {"name": name, "source": motion.source, "method": method, "params": full,
             "frames": count, "filled_frames": int(found.frames.filled.sum()),
