@@ -1,0 +1,1 @@
+"""Human-readable views of scores and results: text tables, SVG staffs."""
