@@ -484,3 +484,14 @@ def test_error_rig_without_arms(tmp_path):
     message = _error(tmp_path, text)
     assert "shoulder_right, elbow_right, wrist_right" in message and "shoulder_left" not in message
     assert "Thing2" in message and "mapping" in message
+
+
+def test_rig_without_hands_uses_the_forearm_end_site(tmp_path):
+    text = _chain_text(["Chest", "LeftCollar", "LeftUpArm", "LeftLowArmBone", "LeftForeArm",
+                        "RightCollar", "RightUpArm", "RightLowArmBone", "RightForeArm"])
+    path = tmp_path / "nohands.bvh"
+    path.write_text("\ufeff" + text.replace("\n", "\r\n"))  # a byte-order mark and Windows line ends too
+    m = bvh.read(path)
+    assert rig(m, "wrist_left") == ["LeftForeArm/End Site"] and rig(m, "elbow_left") == ["LeftForeArm"]
+    assert rig(m, "shoulder_left") == ["LeftLowArmBone"]
+    assert m.joint("wrist_right")[0] == pytest.approx([-0.91, 0.4, 0.0])

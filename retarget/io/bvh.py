@@ -91,7 +91,7 @@ class Bvh:
 
 
 def _number(token: str, path, line: int, what: str) -> float:
-    """A finite float from a hierarchy token, or an InputError naming the line."""
+    """A finite float from a token, or an InputError naming the line."""
     try:
         value = float(token)
     except ValueError:
@@ -113,6 +113,9 @@ def _parse_hierarchy(lines: list[str], start: int, path) -> tuple[Skeleton, int]
     pending: int | None = None
 
     def declare(name: str, parent: int, is_end: bool, line: int) -> int:
+        """Add a joint (its OFFSET and CHANNELS come later); returns its index."""
+        if is_end and name in names:  # a second End Site under one joint
+            name = f"{name} {sum(n.startswith(name) for n in names) + 1}"
         if name in names:
             raise InputError(f"joint name '{name}' is used twice", path=path, line=line)
         names.append(name)
@@ -275,7 +278,7 @@ def _parse_motion(lines: list[str], motion: int, n_channels: int, path) -> tuple
 
 def parse(text: str, path: str | Path | None = None) -> Bvh:
     """Parse BVH text; every malformation raises InputError with the file and line."""
-    lines = text.splitlines()
+    lines = text.removeprefix("\ufeff").splitlines()
     first = _next_content(lines, 0)
     if first == len(lines):
         raise InputError("empty file", path=path)
@@ -530,6 +533,10 @@ class _Rig:
             palm = self._shallowest([k for k in below if plain(self.info[k]) and self.info[k].has("hand")])
         else:
             wrist = self._shallowest(self._named(side, lambda i: plain(i) and i.has("hand")))
+        if wrist is None:  # a rig without hands: the forearm's End Site is the wrist
+            forearm = self._shallowest(self._named(side, lambda i: i.has("forearm", "lowerarm", "elbow", "radius")))
+            ends = [k for k in self.kids[forearm] if self.sk.end_site[k]] if forearm is not None else []
+            wrist = ends[0] if ends else None
         if wrist is None:
             return
         self.found["wrist" + s] = [wrist]
