@@ -454,13 +454,15 @@ def encode(motion: Motion, method: str, **params) -> Score:
     parts["head"], parts["torso"] = [], []
     hints = []
     count = len(found.frames.times_ms)
-    for j, duration, key in zip(found.indices, found.durations, found.keys):
-        time_ms = float(found.frames.times_ms[j])
+    at = np.asarray(found.indices, dtype=int)
+    symbols = {part: [_SYMBOLS[c // 3, c % 3] for c in codes[part][at].tolist()]  # place: -1 // 3
+               for part, _, _ in ARM_COLUMNS}
+    for n, (time_ms, duration, key) in enumerate(zip(found.frames.times_ms[at].tolist(), found.durations,
+                                                     found.keys)):
         end = time_ms / 1000.0
         start = end - max(int(duration), 0) / 1000.0
         for part, _, _ in ARM_COLUMNS:
-            code = int(codes[part][j])
-            parts[part].append(Entry(start, end, symbol=_SYMBOLS[code // 3, code % 3]))  # place: -1
+            parts[part].append(Entry(start, end, symbol=symbols[part][n]))
         parts["head"].append(Entry(start, end, symbol=HEAD_SYMBOL))
         parts["torso"].append(Entry(start, end, rotation_deg=0.0))
         hint = {"key": key, "duration": duration, "rotation": ["ToLeft", "0"]}
