@@ -250,9 +250,9 @@ class _RuckigChain:
             raise RetargetError(f"Ruckig could not plan a segment ({result})")
         return float(out.duration)
 
-    def within(self, wanted: float, duration: float, out: "ruckig.Trajectory") -> bool:
-        """Whether a segment keeps its wanted time and stays inside the position limits."""
-        if duration > wanted + _EPS_T:
+    def within(self, allowed: float, duration: float, out: "ruckig.Trajectory") -> bool:
+        """Whether a segment takes at most `allowed` s and stays inside the position limits."""
+        if duration > allowed + _EPS_T:
             return False
         extrema = out.position_extrema
         return all(lo - 1e-12 <= b.min and b.max <= hi + 1e-12
@@ -283,18 +283,25 @@ class _RuckigChain:
         for s in range(n_spans):
             q1 = wp.q[s + 1]
             last = s + 1 == n_spans
-            for scale in (_PASS_SCALES if np.any(target[s + 1]) else (0.0,)):
+            moving = bool(np.any(target[s + 1]))
+            if moving:
+                # Passing through may not take longer than stopping would: not here, nor in the next span.
+                allowed = max(wp.wanted[s], self.solve(start, q1, zero, wp.wanted[s], self.probe))
+                if not last:
+                    allowed_next = max(wp.wanted[s + 1], self.solve(np.stack([q1, zero, zero]), wp.q[s + 2], zero,
+                                                                    wp.wanted[s + 1], self.probe))
+            for scale in (_PASS_SCALES if moving else (0.0,)):
                 v_end = target[s + 1] * scale
                 duration = self.solve(start, q1, v_end, wp.wanted[s], self.traj)
                 if scale == 0.0:
                     break
-                if not self.within(wp.wanted[s], duration, self.traj):
+                if not self.within(allowed, duration, self.traj):
                     continue
                 # Look ahead: from this end state the next span must still be able to stop in time and limits.
                 if last:
                     break
                 ahead = self.solve(np.stack([q1, v_end, zero]), wp.q[s + 2], zero, wp.wanted[s + 1], self.probe)
-                if self.within(wp.wanted[s + 1], ahead, self.probe):
+                if self.within(allowed_next, ahead, self.probe):
                     break
             bounds, coeffs = self.pieces(t, duration, self.traj)
             pieces.add(t, duration, bounds, coeffs)

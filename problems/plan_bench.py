@@ -1,0 +1,197 @@
+"""Planner benchmark: how closely the robot's wrist follows the person's, and how long planning takes.
+
+Path: on the 4 Kinect captures, each capture is encoded (paper method), decoded on the robot and planned by
+linear, cubic, Ruckig (rest-to-rest and pass-through) and dictionary-guided Ruckig, the dictionary learned from
+the other three captures (leave-one-out). Both wrists are compared as shoulder->wrist vectors in the body frame,
+normalised to arm length (upper arm + forearm): in real time (robot and person at the same capture time),
+time-warped (the person at score time t against the robot at the same phase between its key poses, which
+separates the path's shape from the lag that stretches add) and as paths (each person sample to the nearest
+robot sample). Timing: every library gesture and a 10-minute score
+(library gestures back to back) planned on g1, best of a few runs.
+
+    /work/venv/bin/python problems/plan_bench.py [--robots g1,talos] [--repeat 3] [--gestures 92]
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from retarget.decode import KeyPoses, decode
+from retarget.dictionary import MotionDictionary, learn
+from retarget.io import read_capture, read_score
+from retarget.observe import encode
+from retarget.observe.directions import part_tracks
+from retarget.plan import plan, robot_via_decoder
+from retarget.robot import RobotModel
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "labanotationsuite"
+ARMS = (("right_upper_arm", "right_forearm"), ("left_upper_arm", "left_forearm"))
+METHODS = {  # name -> plan() keywords (the dictionary is added per capture)
+    "linear": {"method": "linear"},
+    "cubic": {"method": "cubic"},
+    "ruckig": {"method": "ruckig"},
+    "ruckig pass-through": {"method": "ruckig", "pass_through": True},
+    "dictionary": {"method": "ruckig", "guided": True},
+    "dictionary pass-through": {"method": "ruckig", "pass_through": True, "guided": True},
+}
+
+
+def person_wrists(motion) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Capture times and per arm the normalised shoulder->wrist vectors (body frame) and which frames are valid."""
+    tracks = part_tracks(motion)
+    vectors, valid = {}, {}
+    for upper, fore in ARMS:
+        lu, lf = tracks.lengths[upper], tracks.lengths[fore]
+        vectors[upper] = (lu * tracks.directions[upper] + lf * tracks.directions[fore]) / (lu + lf)
+        valid[upper] = (tracks.confidence[upper] > 0) & (tracks.confidence[fore] > 0)
+    return tracks.times, vectors, valid
+
+
+def robot_wrists(robot: RobotModel, q: np.ndarray) -> dict[str, np.ndarray]:
+    """Per arm the robot's normalised shoulder->wrist vectors (performer's body frame) for each row of q."""
+    robot.segment_directions(robot.rest)
+    lengths = {}
+    for part in robot.parts:
+        a, b = robot.part_frames[part]
+        lengths[part] = float(np.linalg.norm(robot.data.oMf[b].translation - robot.data.oMf[a].translation))
+    out = {upper: np.zeros((len(q), 3)) for upper, _ in ARMS}
+    for i, row in enumerate(q):
+        dirs = robot.segment_directions(row)
+        for upper, fore in ARMS:
+            lu, lf = lengths[upper], lengths[fore]
+            out[upper][i] = (lu * dirs[upper] + lf * dirs[fore]) / (lu + lf)
+    return out
+
+
+def distances(robot: RobotModel, keyposes: KeyPoses, result, times, person, valid) -> dict[str, np.ndarray]:
+    """Both wrists' distances over the score's span: in real time, time-warped to the key poses, to the nearest point."""
+    traj = result.trajectory
+    inside = (times >= keyposes.times[0]) & (times <= keyposes.times[-1])
+    h = traj.times[1] - traj.times[0]
+
+    def sample(t: np.ndarray) -> np.ndarray:
+        return np.clip(np.round((t - traj.times[0]) / h).astype(int), 0, len(traj.times) - 1)
+
+    real = robot_wrists(robot, traj.q[sample(times[inside])])
+    # the person at score time t against the robot at the same phase: key pose k at its own reach time
+    warped = robot_wrists(robot, traj.q[sample(np.interp(times[inside], keyposes.times, result.key_times))])
+    path = robot_wrists(robot, traj.q[::max(1, len(traj.times) // 400)])
+    out: dict[str, list] = {"real time": [], "warped": [], "path": []}
+    for upper, _ in ARMS:
+        ok = valid[upper][inside]
+        p = person[upper][inside][ok]
+        out["real time"].append(np.linalg.norm(real[upper][ok] - p, axis=1))
+        out["warped"].append(np.linalg.norm(warped[upper][ok] - p, axis=1))
+        out["path"].append(np.min(np.linalg.norm(p[:, None, :] - path[upper][None, :, :], axis=2), axis=1))
+    return {key: np.concatenate(v) for key, v in out.items()}
+
+
+def keypose_distances(robot: RobotModel, keyposes: KeyPoses, times, person, valid) -> np.ndarray:
+    """Both wrists' distances at the key frames only: what decoding alone leaves, before any planning."""
+    at = np.array([int(np.argmin(np.abs(times - t))) for t in keyposes.times])
+    wrists = robot_wrists(robot, keyposes.q)
+    return np.concatenate([np.linalg.norm(wrists[u] - person[u][at], axis=1)[valid[u][at]] for u, _ in ARMS])
+
+
+def path_report(robots: list[str]) -> None:
+    """Wrist distances per method, leave-one-out dictionaries, on the 4 captures."""
+    captures = sorted((DATA / "kinect").glob("*.csv"))
+    motions = [read_capture(c) for c in captures]
+    scores = [encode(m) for m in motions]
+    kinds = ("real time", "warped", "path")
+    for name in robots:
+        robot = RobotModel.load(name)
+        via = robot_via_decoder(robot)
+        print(f"\n== wrist vs person on {name} (normalised to arm length; 4 captures, both wrists) ==")
+        totals: dict[str, dict[str, list]] = {m: {k: [] for k in kinds} for m in METHODS}
+        at_keys, rows, stretched = [], [], {m: 0 for m in METHODS}
+        with tempfile.TemporaryDirectory() as tmp:
+            for i, (capture, motion, score) in enumerate(zip(captures, motions, scores)):
+                book = learn([m for j, m in enumerate(motions) if j != i], Path(tmp) / f"loo{i}.sqlite")
+                keyposes = decode(score, robot)
+                times, person, valid = person_wrists(motion)
+                at_keys.append(keypose_distances(robot, keyposes, times, person, valid))
+                for method, options in METHODS.items():
+                    options = dict(options)
+                    guided = options.pop("guided", False)
+                    result = plan(keyposes, robot.limits, dictionary=book if guided else None,
+                                  decoder=via if guided else None, **options)
+                    stretched[method] += len(result.stretches)
+                    for kind, d in distances(robot, keyposes, result, times, person, valid).items():
+                        totals[method][kind].append(d)
+                    if method == "dictionary":
+                        rows.append(f"  {capture.name}: {len(keyposes.times) - 1} segments, "
+                                    f"{len(result.guided)} shaped by the leave-one-out dictionary "
+                                    f"({len(book.transitions())} transitions learned from the other 3)")
+                book.close()
+        print("\n".join(rows))
+        keys = np.concatenate(at_keys)
+        print(f"  at the key frames only (decoding, no planning): mean {keys.mean():.3f}, max {keys.max():.3f}")
+        print(f"  {'method':24s} {'stretched':>9s}" + "".join(f" {k + ' mean':>15s} {k + ' max':>14s}" for k in kinds))
+        for method, per_kind in totals.items():
+            cells = "".join(f" {np.concatenate(per_kind[k]).mean():15.3f} {np.concatenate(per_kind[k]).max():14.3f}"
+                            for k in kinds)
+            print(f"  {method:24s} {stretched[method]:9d}{cells}")
+
+
+def best_time(fn, repeat: int) -> float:
+    """Best wall time of `repeat` calls, in seconds."""
+    best = np.inf
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def timing_report(repeat: int, n_gestures: int) -> None:
+    """Planning time on g1: each library gesture, and a 10-minute score of gestures back to back."""
+    robot = RobotModel.load("g1")
+    files = sorted((DATA / "library").glob("*.json"))[:n_gestures]
+    poses = [decode(read_score(f), robot) for f in files]
+    # 10 minutes: the gestures' key poses back to back (1 s between gestures), cycled until 600 s
+    times, qs, t = [], [], 0.0
+    while t < 600.0:
+        for kp in poses:
+            times.append(kp.times - kp.times[0] + t)
+            qs.append(kp.q)
+            t = times[-1][-1] + 1.0
+            if t >= 600.0:
+                break
+    long = KeyPoses("g1", list(robot.joint_names), np.concatenate(times), np.concatenate(qs))
+    segments = sum(len(kp.times) - 1 for kp in poses)
+    print(f"\n== planning time on g1 ({robot.dof} joints, 100 Hz, best of {repeat}) ==")
+    print(f"  {len(files)} library gestures: {segments} segments; 10-minute score: {len(long.times) - 1} segments, "
+          f"{long.times[-1] - long.times[0]:.0f} s")
+    print(f"  {'method':22s} {'gesture mean ms':>15s} {'gesture max ms':>14s} {'ms/segment':>10s} "
+          f"{'10-min s':>9s} {'10-min ms/segment':>17s}")
+    for method, options in METHODS.items():
+        if options.get("guided"):
+            continue
+        per = [best_time(lambda kp=kp: plan(kp, robot.limits, **options), repeat) for kp in poses]
+        whole = best_time(lambda: plan(long, robot.limits, **options), repeat)
+        print(f"  {method:22s} {1e3 * np.mean(per):15.2f} {1e3 * np.max(per):14.2f} "
+              f"{1e3 * sum(per) / segments:10.3f} {whole:9.3f} {1e3 * whole / (len(long.times) - 1):17.3f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print its report."""
+    parser = argparse.ArgumentParser(prog="plan_bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", default="g1", help="comma-separated robots for the wrist comparison")
+    parser.add_argument("--repeat", type=int, default=3, help="timing runs per case (best is reported)")
+    parser.add_argument("--gestures", type=int, default=92, help="library gestures to time")
+    args = parser.parse_args(argv)
+    logging.getLogger("retarget").setLevel(logging.ERROR)
+    path_report([r for r in args.robots.split(",") if r])
+    timing_report(args.repeat, args.gestures)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
