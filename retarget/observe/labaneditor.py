@@ -25,6 +25,9 @@ labanotation/alg*.py, labanProcessor.py, tool/*.py), rewritten with numpy:
   JSON (both are keyed "Position0"), so it never appears. Head is always Forward/Normal, rotation ToLeft 0.
 - naive: every (gap-filled) frame is a Position, times written as floats ("34.0").
 
+Where a mode finds no key frame at all, LabanEditor writes an empty score; here the score then holds
+the final Position alone (a Score needs a state).
+
 A capture without Kinect ticks (BVH, .npz) uses the loader's non-Kinect branch: its own times in ms.
 """
 
@@ -65,7 +68,7 @@ HEAD_SYMBOL = Symbol(Direction.FORWARD, Level.MIDDLE)
 
 @dataclass
 class Frames:
-    """A capture as LabanEditor's loader sees it: integer ms times, joint tracks, which frames it filled."""
+    """A capture as LabanEditor's loader sees it: ms times, joint tracks, which frames it filled."""
 
     times_ms: np.ndarray  # [N] float; whole milliseconds for Kinect ticks
     joints: dict[str, np.ndarray]  # name -> [N, 3]
@@ -411,6 +414,7 @@ def key_frames(motion: Motion, method: str, **params) -> tuple[KeyFrames, dict]:
     """LabanEditor's Positions for a raw capture (read without gap filling), and the frames' cells."""
     if method not in METHODS:
         raise InputError(f"unknown LabanEditor method '{method}' (expected one of {', '.join(METHODS)})")
+    _params(method, params)
     frames = load_frames(motion)
     angles = arm_angles(frames)
     codes = {}
