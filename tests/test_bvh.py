@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -299,6 +300,24 @@ def test_bad_mapping(mapping, words):
     with pytest.raises(InputError) as err:
         bvh.read(DATA / "cmu_zxy.bvh", mapping=mapping)
     assert all(w in str(err.value) for w in words)
+
+
+@pytest.mark.parametrize("factor, unit", [(1.0, "cm"), (10.0, "mm"), (0.01, "m"), (1 / 2.54, "inch"),
+                                          (0.45 / 2.54, "cmu")])
+def test_units_guessed_from_the_skeleton(tmp_path, factor, unit):
+    """The same skeleton written in other units reads back in the same metres."""
+    head, _, motion = GOOD.partition("MOTION")
+    head = re.sub(r"OFFSET (\S+) (\S+) (\S+)",
+                  lambda m: "OFFSET " + " ".join(f"{float(v) * factor:.6f}" for v in m.groups()), head)
+    rows = ("MOTION" + motion).splitlines()
+    for k in range(3, len(rows)):
+        values = rows[k].split()
+        rows[k] = " ".join([f"{float(v) * factor:.6f}" for v in values[:3]] + values[3:])
+    path = tmp_path / f"{unit}.bvh"
+    path.write_text(head + "\n".join(rows) + "\n")
+    m = bvh.read(path)
+    assert m.meta["units"] == unit
+    assert m.joint("wrist_left")[1] == pytest.approx([0.18, 1.13, 0.25], abs=1e-5)
 
 
 def test_scale_override_and_bad_scale():

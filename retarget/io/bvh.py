@@ -19,8 +19,9 @@ _CHANNEL_BY_LOWER = {c.lower(): c for c in CHANNEL_NAMES}
 END_SITE = "End Site"
 REQUIRED_JOINTS = ("shoulder_left", "elbow_left", "wrist_left", "shoulder_right", "elbow_right", "wrist_right")
 
-# Metres per file unit, and the wrist-to-wrist path length (through the shoulders) of an adult in metres.
-UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254}
+# Metres per file unit ('cmu': the CMU ASF length unit, 1/0.45 inch, kept by the widespread cgspeed BVH
+# conversions of the CMU database), and the wrist-to-wrist path length (through the shoulders) of an adult.
+UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.0254 / 0.45}
 ADULT_WRIST_SPAN_M = 1.35
 
 
