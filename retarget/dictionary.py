@@ -99,13 +99,13 @@ class MotionDictionary:
                 self._db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True)
             else:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                self._db = sqlite3.connect(self.path)
+                # autocommit mode: observe() takes the write lock itself (BEGIN IMMEDIATE) for its read-modify-write
+                self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
                 self._db.execute("PRAGMA journal_mode=WAL")
                 self._db.executescript(_SCHEMA)
                 self._db.executemany("INSERT OR IGNORE INTO meta (key, value) VALUES (?, ?)", [
                     ("format", FORMAT), ("version", str(VERSION)), ("samples", str(int(samples))),
                     ("merge_deg", repr(float(merge_deg)))])
-                self._db.commit()
             meta = dict(self._db.execute("SELECT key, value FROM meta").fetchall())
         except sqlite3.DatabaseError as exc:
             raise InputError(f"not a motion dictionary ({exc})", path=self.path) from None
@@ -153,7 +153,8 @@ class MotionDictionary:
         if d.shape != (self.samples, 3) or not np.all(np.isfinite(d)) or np.any(np.linalg.norm(d, axis=1) < 1e-9):
             raise ValueError(f"a path must be {self.samples} finite non-zero directions, got shape {d.shape}")
         d = _unit_rows(d)
-        with self._db:
+        self._db.execute("BEGIN IMMEDIATE")   # another learner cannot change the paths between read and write
+        try:
             stored = self.paths(part, from_state, to_state)
             distances = [mean_angle_deg(s.directions, d) for s in stored]
             if distances and min(distances) <= self.merge_deg:
@@ -161,11 +162,16 @@ class MotionDictionary:
                 mean = _unit_rows((best.count * best.directions + d) / (best.count + 1))
                 self._db.execute("UPDATE paths SET count = ?, directions = ? WHERE id = ?",
                                  (best.count + 1, json.dumps(mean.tolist()), best.id))
-                return best.id
-            cursor = self._db.execute(
-                "INSERT INTO paths (part, from_state, to_state, count, directions) VALUES (?, ?, ?, 1, ?)",
-                (part, _state(from_state), _state(to_state), json.dumps(d.tolist())))
-            return int(cursor.lastrowid)
+                row = best.id
+            else:
+                row = int(self._db.execute(
+                    "INSERT INTO paths (part, from_state, to_state, count, directions) VALUES (?, ?, ?, 1, ?)",
+                    (part, _state(from_state), _state(to_state), json.dumps(d.tolist()))).lastrowid)
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+        self._db.execute("COMMIT")
+        return row
 
 
 def resample_path(times: np.ndarray, directions: np.ndarray, valid: np.ndarray, t0: float, t1: float,

@@ -74,7 +74,7 @@ def test_file_is_sqlite_with_documented_schema_and_concurrent_readers(tmp_path):
     readers = [MotionDictionary(path, readonly=True) for _ in range(2)]
     for reader in readers:
         assert [p.count for p in reader.paths("head", UP, FWD)] == [1]
-    writer._db.commit()
+    writer._db.execute("COMMIT")
     assert [p.count for p in readers[0].paths("head", UP, FWD)] == [99]
     with pytest.raises(InputError, match="read-only"):
         readers[1].observe("head", UP, FWD, np.tile(UP.vector(), (9, 1)))
@@ -160,3 +160,24 @@ def test_planner_follows_the_most_likely_stored_path(tmp_path):
     later = traj.times >= 4.0 - 1e-9
     assert np.allclose(traj.q[later], plain.trajectory.q[later], atol=2 * RUCKIG_PRECISION)
     assert_within_limits(traj, limits)
+
+
+def test_concurrent_learners_do_not_lose_counts(tmp_path):
+    import threading
+
+    path = tmp_path / "d.sqlite"
+    MotionDictionary(path).close()
+    observed = arc(FWD.vector(), LEFT.vector(), UP.vector())
+
+    def learner() -> None:
+        with MotionDictionary(path) as book:
+            for _ in range(15):
+                book.observe("right_forearm", FWD, LEFT, observed)
+
+    threads = [threading.Thread(target=learner) for _ in range(3)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    with MotionDictionary(path, readonly=True) as book:
+        assert [p.count for p in book.paths("right_forearm", FWD, LEFT)] == [45]
