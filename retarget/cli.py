@@ -194,6 +194,91 @@ COMMANDS += [_add_plan, _add_learn]
 
 # --- streaming: stream, servos ---
 
+
+def _add_stream(sub) -> None:
+    """`retarget stream TRAJ.csv|SCORE --robot NAME --port DEVICE|virtual [...]`."""
+    from .servo.config import PROTOCOLS
+
+    p = sub.add_parser("stream", help="play a trajectory (or a score, decoded and planned) on a servo robot")
+    p.add_argument("input", help="trajectory .csv/.npz from `retarget plan`, or a score file")
+    p.add_argument("--robot", required=True, help="robot name or TOML with a [servo] section")
+    p.add_argument("--port", help="serial device (e.g. /dev/ttyUSB0) or 'virtual' (emulated servos)")
+    p.add_argument("--protocol", choices=PROTOCOLS, help="check the robot's protocol is this one")
+    p.add_argument("--baud", type=int, help="baud rate (default: the robot's)")
+    p.add_argument("--rate", type=float, default=100.0, help="stream rate in Hz (default 100)")
+    p.add_argument("--dry-run", action="store_true", help="print what would be sent; open no port")
+    p.set_defaults(func=_cmd_stream)
+
+
+def _cmd_stream(args) -> int:
+    """Stream with safe start and stop; print the statistics (also after Ctrl-C or a fault)."""
+    from .errors import InputError
+    from .servo import session
+
+    if not (args.rate > 0 and args.rate <= 10000):
+        raise InputError(f"rate must be in (0, 10000] Hz, got {args.rate:g}", field="--rate")
+    servo_map, limits = session.robot_servos(args.robot, args.protocol, args.baud)
+    traj = session.load_trajectory(args.input, args.robot, args.rate)
+    if args.dry_run:
+        print(session.dry_run(traj, servo_map, limits, args.rate))
+        return 0
+    if not args.port:
+        raise InputError("give --port DEVICE (or --port virtual), or --dry-run", field="--port")
+    held = []
+    try:
+        stats = session.stream(traj, servo_map, limits, args.port, args.rate, on_start=held.append)
+    except KeyboardInterrupt:
+        if held and hasattr(held[0], "stats"):
+            print(held[0].stats.report())
+        print("retarget: interrupted: safe stop done", file=sys.stderr)
+        return 130
+    except RetargetError:
+        if held and hasattr(held[0], "stats"):
+            print(held[0].stats.report())
+        raise
+    print(stats.report())
+    return 0
+
+
+def _add_servos(sub) -> None:
+    """`retarget servos scan --port DEVICE|virtual [--robot NAME] [--protocol ...]`."""
+    from .servo.config import PROTOCOLS
+
+    p = sub.add_parser("servos", help="servo bus tools: scan")
+    tools = p.add_subparsers(dest="tool", metavar="TOOL", required=True)
+    scan = tools.add_parser("scan", help="ping ids on a bus and print what answers")
+    scan.add_argument("--port", required=True, help="serial device or 'virtual'")
+    scan.add_argument("--robot", help="robot name or TOML: its protocol, baud and ids (and the virtual servos)")
+    scan.add_argument("--protocol", choices=PROTOCOLS, help="protocol (default: the robot's, else dynamixel2)")
+    scan.add_argument("--baud", type=int, help="baud rate (default: the robot's, else 1000000)")
+    scan.add_argument("--ids", help="ids to ping, e.g. 1-20 (default: the robot's ids, else 0-252)")
+    scan.set_defaults(func=_cmd_servos_scan)
+
+
+def _cmd_servos_scan(args) -> int:
+    """Ping and print a table of the servos that answered."""
+    from .servo import session
+
+    servo_map = None
+    if args.robot:
+        servo_map, _ = session.robot_servos(args.robot, args.protocol, args.baud)
+        ids = session.parse_ids(args.ids) if args.ids else servo_map.ids
+        bus_map = servo_map
+    else:
+        protocol = args.protocol or "dynamixel2"
+        ids = session.parse_ids(args.ids or ("1-127" if protocol == "futaba_rs30x" else "0-252"))
+        bus_map = session.scan_map(protocol, list(range(1, 7)) if args.port == session.VIRTUAL else ids,
+                                   args.baud or (115200 if protocol == "futaba_rs30x" else 1_000_000))
+    with session.open_bus(args.port, bus_map) as (bus, _):
+        found = session.scan(bus, ids)
+    print(f"{len(found)} of {len(ids)} ids answered on {args.port} ({bus_map.protocol}, {bus_map.baud} baud)")
+    if found:
+        print(session.scan_table(found, servo_map))
+    return 0
+
+
+COMMANDS += [_add_stream, _add_servos]
+
 # --- demo and bench ---
 
 

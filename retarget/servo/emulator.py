@@ -1,0 +1,328 @@
+"""A servo emulator on the far end of a pseudo-terminal: it speaks the protocol as the servos would.
+
+It runs in a child process (as real servos are another device: the host's timing is not shared with
+it through the interpreter lock) and is inspected and steered over a pipe through `VirtualBus`.
+
+Each emulated servo keeps a control table (model number, torque enable, goal and present position);
+with torque on, the present position moves toward the goal at the model's speed. Every packet's
+checksum is checked (corrupt packets are logged and ignored, as a servo does), pings and reads are
+answered, and every packet received is logged. Faults can be injected: no reply, corrupt replies,
+a servo that vanishes, and the port closing.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import select
+import signal
+import time
+from dataclasses import dataclass, field
+
+from . import codec_for
+from .codec import ChecksumError, Codec, Instruction, Reply
+from .config import ServoMap, ServoModel
+from .transport import PtyPair, SerialTransport
+
+log = logging.getLogger(__name__)
+
+FAULTS = ("no_reply", "bad_checksum", "vanish", "close")
+
+
+@dataclass
+class EmulatedServo:
+    """One servo's state."""
+
+    id: int
+    model: ServoModel
+    present: float                      # ticks
+    memory: bytearray = field(default_factory=lambda: bytearray(1024))
+    updated: float = field(default_factory=time.perf_counter)
+    vanished: bool = False
+
+    def __post_init__(self) -> None:
+        reg = self.model.model_register
+        self.memory[reg.address:reg.address + reg.size] = self.model.pack(self.model.model_number, reg.size)
+        self._store(self.model.goal_position.address, self.model.goal_position.size, round(self.present))
+        self._store(self.model.present_position.address, self.model.present_position.size, round(self.present))
+
+    def _store(self, address: int, size: int, value: int) -> None:
+        self.memory[address:address + size] = self.model.pack(value, size)
+
+    def _load(self, address: int, size: int) -> int:
+        return self.model.unpack(bytes(self.memory[address:address + size]))
+
+    @property
+    def torque(self) -> bool:
+        """Torque enable register (Futaba's brake mode 2 counts as off)."""
+        return self.memory[self.model.torque_enable.address] == 1
+
+    @property
+    def goal(self) -> int:
+        """Goal position register, in ticks."""
+        return self._load(self.model.goal_position.address, self.model.goal_position.size)
+
+    def advance(self, now: float) -> None:
+        """Move the present position toward the goal at the model's speed since the last update."""
+        if self.torque:
+            step = self.model.max_speed * self.model.ticks_per_rad * max(0.0, now - self.updated)
+            delta = self.goal - self.present
+            self.present += max(-step, min(step, delta))
+        self.updated = now
+        reg = self.model.present_position
+        self._store(reg.address, reg.size, round(self.present))
+
+    def write(self, address: int, data: bytes, now: float) -> None:
+        """Apply a write to the control table."""
+        self.advance(now)
+        self.memory[address:address + len(data)] = data
+
+    def read(self, address: int, length: int, now: float) -> bytes:
+        """Control-table bytes for a read."""
+        self.advance(now)
+        return bytes(self.memory[address:address + length])
+
+
+@dataclass(frozen=True)
+class Received:
+    """One packet the emulator received: when, what, and whether its checksum was good."""
+
+    time: float
+    raw: bytes
+    instruction: Instruction | None
+
+
+class Emulator:
+    """The servos behind a virtual bus: parse what arrives on `fd`, act on it, answer it."""
+
+    def __init__(self, fd: int, codec: Codec, servos: list[EmulatedServo], baud: int | None = None) -> None:
+        self.fd = fd
+        self.codec = codec
+        self.servos = {s.id: s for s in servos}
+        self.baud = baud                # when set, replies wait for their wire time at this baud rate
+        self.log: list[Received] = []
+        self.bad_checksums = 0
+        self.faults: list[tuple[str, int | None, int]] = []    # (kind, servo id, active from packet count)
+        self.active: set[tuple[str, int | None]] = set()
+        self.closed = False
+
+    def inject(self, kind: str, servo_id: int | None = None, after_packets: int = 0) -> None:
+        """Schedule a fault: it takes effect once `after_packets` more packets have been received."""
+        if kind not in FAULTS:
+            raise ValueError(f"unknown fault {kind!r} (one of {', '.join(FAULTS)})")
+        self.faults.append((kind, servo_id, len(self.log) + after_packets))
+        self._activate_faults()
+
+    def received(self, kind: str | None = None) -> list[Instruction]:
+        """Valid instructions received so far, optionally of one kind."""
+        return [r.instruction for r in self.log
+                if r.instruction is not None and (kind is None or r.instruction.kind == kind)]
+
+    def goals(self) -> dict[int, int]:
+        """Each servo's goal position register (ticks)."""
+        return {sid: s.goal for sid, s in self.servos.items()}
+
+    def torques(self) -> dict[int, bool]:
+        """Each servo's torque enable."""
+        return {sid: s.torque for sid, s in self.servos.items()}
+
+    def checksum_errors(self) -> int:
+        """Packets dropped for a bad checksum."""
+        return self.bad_checksums
+
+    def serve(self, control) -> None:
+        """Answer the bus and the control pipe until told to stop, the pipe closes or the bus goes away."""
+        buf = b""
+        while True:
+            watch = [control] + ([] if self.closed else [self.fd])
+            ready, _, _ = select.select(watch, [], [], 1.0)
+            if control in ready:
+                buf = self._drain(buf)   # what the host wrote before asking is part of the answer
+                try:
+                    name, args = control.recv()
+                except EOFError:
+                    return
+                if name == "stop":
+                    control.send(None)
+                    return
+                try:
+                    control.send(getattr(self, name)(*args))
+                except Exception as exc:  # the caller's mistake: hand it back rather than die
+                    control.send(exc)
+                continue  # the drain may have emptied the bus: select again before reading it
+            if self.closed or self.fd not in ready:
+                continue
+            try:
+                chunk = os.read(self.fd, 4096)
+            except OSError:
+                chunk = b""
+            if not chunk:
+                self.closed = True
+                continue
+            buf = self._feed(buf + chunk, time.perf_counter())
+
+    def _drain(self, buf: bytes, quiet: float = 0.01) -> bytes:
+        """Take in everything on the bus until it has been quiet for `quiet` seconds."""
+        while not self.closed:
+            ready, _, _ = select.select([self.fd], [], [], quiet)
+            if not ready:
+                break
+            try:
+                chunk = os.read(self.fd, 4096)
+            except OSError:
+                chunk = b""
+            if not chunk:
+                self.closed = True
+                break
+            buf = self._feed(buf + chunk, time.perf_counter())
+        return buf
+
+    def _feed(self, buf: bytes, arrived: float) -> bytes:
+        """Handle every complete packet at the front of `buf`; returns what is left."""
+        while buf and not self.closed:
+            try:
+                inst, used = self.codec.decode(buf)
+            except ChecksumError as exc:
+                self.bad_checksums += 1
+                self.log.append(Received(arrived, buf[:exc.consumed], None))
+                log.debug("emulator: dropped a packet with a bad checksum")
+                buf = buf[exc.consumed:]
+                continue
+            if used == 0:
+                break
+            raw, buf = buf[:used], buf[used:]
+            if inst is not None:
+                self._handle(inst, raw, arrived)
+        return buf
+
+    def _activate_faults(self) -> None:
+        """Turn scheduled faults on whose packet count has come."""
+        count = len(self.log)
+        for fault in [f for f in self.faults if f[2] <= count]:
+            self.faults.remove(fault)
+            self.active.add((fault[0], fault[1]))
+            if fault[0] == "close":
+                self.closed = True
+                os.close(self.fd)
+
+    def _handle(self, inst: Instruction, raw: bytes, arrived: float) -> None:
+        """Apply one instruction and answer it when the protocol says so."""
+        self.log.append(Received(arrived, raw, inst))
+        self._activate_faults()
+        if self.closed:
+            return
+        now = time.perf_counter()
+        if inst.kind == "sync_write":
+            for sid, data in inst.items:
+                servo = self.servos.get(sid)
+                if servo is not None and ("vanish", sid) not in self.active:
+                    servo.write(inst.address, data, now)
+            return
+        servo = self.servos.get(inst.servo_id)
+        if servo is None or ("vanish", servo.id) in self.active:
+            return
+        if inst.kind == "write":
+            servo.write(inst.address, inst.data, now)
+            reply = Reply(servo.id)
+        elif inst.kind == "read":
+            reply = Reply(servo.id, 0, servo.read(inst.address, inst.length, now))
+        elif inst.kind == "ping":
+            reg = servo.model.model_register
+            reply = Reply(servo.id, 0, servo.read(reg.address, self.codec.ping_data_length, now))
+        else:
+            return
+        if not self.codec.expects_reply(inst) or ("no_reply", None) in self.active:
+            return
+        out = self.codec.encode_reply(inst, reply)
+        if ("bad_checksum", None) in self.active or ("bad_checksum", servo.id) in self.active:
+            out = out[:-1] + bytes([out[-1] ^ 0xFF]) if len(out) > 1 else b"\x00"
+        if self.baud:
+            delay = arrived + (len(raw) + len(out)) * 10.0 / self.baud - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+        try:
+            os.write(self.fd, out)
+        except OSError:
+            self.closed = True
+
+
+def _emulate(fd: int, protocol: str, servos: list[EmulatedServo], baud: int | None, control) -> None:
+    """Child-process entry: Ctrl-C belongs to the host, which stops the stream and then us."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    emulator = Emulator(fd, codec_for(protocol), servos, baud)
+    control.send("ready")
+    emulator.serve(control)
+
+
+class VirtualBus:
+    """A pseudo-terminal pair: pyserial on the host end, an emulator process with the map's servos behind it.
+
+    `wire_timing` makes each reply wait for the time its request and its own bytes take at the map's
+    baud rate, as on a real bus.
+    """
+
+    def __init__(self, servo_map: ServoMap, start: dict[int, float] | None = None, wire_timing: bool = True,
+                 timeout: float = 5.0) -> None:
+        self.timeout = timeout
+        self.pty = PtyPair()
+        servos = [EmulatedServo(s.id, s.model, (start or {}).get(s.id, s.to_ticks(0.0))) for s in servo_map.servos]
+        ctx = multiprocessing.get_context("fork")
+        self._control, child_end = ctx.Pipe()
+        self.process = ctx.Process(target=_emulate, name="servo-emulator", daemon=True,
+                                   args=(self.pty.master_fd, servo_map.protocol, servos,
+                                         servo_map.baud if wire_timing else None, child_end))
+        self.process.start()
+        child_end.close()
+        if not self._control.poll(self.timeout) or self._control.recv() != "ready":
+            self.process.kill()
+            raise TimeoutError("servo emulator did not start")
+        os.close(self.pty.master_fd)       # the child owns the master end now: its close is the unplug
+        self.pty.master_fd = -1
+        self.transport = SerialTransport(self.pty.slave_name, servo_map.baud)
+        self.transport.device = "virtual"
+
+    def _call(self, name: str, *args):
+        """Ask the emulator process something; bounded wait."""
+        self._control.send((name, args))
+        if not self._control.poll(self.timeout):
+            raise TimeoutError(f"servo emulator did not answer {name}")
+        result = self._control.recv()
+        if isinstance(result, Exception):
+            raise result
+        return result
+
+    def inject(self, kind: str, servo_id: int | None = None, after_packets: int = 0) -> None:
+        """Schedule a fault in the emulator (see FAULTS)."""
+        self._call("inject", kind, servo_id, after_packets)
+
+    def goals(self) -> dict[int, int]:
+        """The emulated servos' goal positions (ticks)."""
+        return self._call("goals")
+
+    def torques(self) -> dict[int, bool]:
+        """The emulated servos' torque enables."""
+        return self._call("torques")
+
+    def received(self, kind: str | None = None) -> list[Instruction]:
+        """Valid instructions the emulator received, in order."""
+        return self._call("received", kind)
+
+    def checksum_errors(self) -> int:
+        """Packets the emulator dropped for a bad checksum."""
+        return self._call("checksum_errors")
+
+    def close(self) -> None:
+        """Close the host end, stop the emulator process (bounded), close the pty."""
+        self.transport.close()
+        try:
+            if self.process.is_alive():
+                self._call("stop")
+        except (OSError, EOFError, TimeoutError):
+            pass
+        self.process.join(timeout=self.timeout)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join(timeout=self.timeout)
+        self._control.close()
+        self.pty.close()

@@ -1,0 +1,295 @@
+"""Play a Trajectory on a servo bus at a fixed rate, with limit clamping and safe start and stop.
+
+Safety is always on:
+- every command is clamped into the joint limits and the servo's tick range, and rate-limited to the
+  joint's velocity limit, before it is encoded: nothing outside them reaches the bus;
+- safe start: the present positions are read (a servo that does not answer stops the start before
+  anything moves), the goals are set to them, torque is enabled, and a quintic ramp within the velocity,
+  acceleration and jerk limits brings every joint to the first sample;
+- safe stop, at the end, on Ctrl-C (SIGINT) and on any bus fault, follows the robot's `stop_policy`:
+  `hold` re-sends the last commanded goals with torque left on (the robot stays where it was sent,
+  which at the stream rate is within one velocity step of where it is), `torque_off` disables torque
+  on every servo (the robot goes limp). Stop packets are sync writes, which need no reply, so they go
+  out even when the servos have stopped answering;
+- faults never hang: every read has a deadline (half a period while streaming on a real port), writes
+  have a timeout. A port failure is a fault at once; a servo that does not answer a poll, or answers
+  with a bad checksum, is polled again the next period, and `max_misses` failures in a row are a fault.
+  The loop sends the stop in the period it declares the fault.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..plan import Trajectory
+from ..robot import JointLimits
+from .bus import ServoBus
+from .config import ServoMap
+from .transport import BusError, PortError
+
+log = logging.getLogger(__name__)
+
+SETUP_TIMEOUT = 0.05        # s to wait for a servo's answer before streaming starts
+SPIN = 0.0008               # s before a deadline when the loop stops sleeping and spins
+
+
+@dataclass
+class Commands:
+    """What the streamer will send: a time grid and per-servo ticks in map order."""
+
+    times: np.ndarray          # [K] s, from the trajectory's first sample
+    q: np.ndarray              # [K, n] rad after clamping and rate limiting
+    ticks: np.ndarray          # [K, n] int
+    clamped: int = 0           # joint samples moved into the limits
+    rate_limited: int = 0      # joint samples slowed to the velocity limit
+    missing: list[str] = field(default_factory=list)   # mapped joints the trajectory does not name
+
+
+def commands(traj: Trajectory, servo_map: ServoMap, limits: JointLimits, rate: float,
+             hold: np.ndarray | None = None) -> Commands:
+    """Resample `traj` at `rate` onto the map's joints, clamped and velocity-limited, as ticks."""
+    if rate <= 0 or not math.isfinite(rate):
+        raise ValueError("rate must be positive")
+    n = len(servo_map.servos)
+    t0, t1 = float(traj.times[0]), float(traj.times[-1])
+    steps = int(math.floor((t1 - t0) * rate + 1e-9))
+    grid = t0 + np.arange(steps + 1) / rate
+    if grid[-1] < t1 - 1e-9:
+        grid = np.append(grid, t1)
+    base = np.zeros(n) if hold is None else np.asarray(hold, dtype=float)
+    q = np.tile(np.clip(base, limits.lower, limits.upper), (len(grid), 1))
+    missing = []
+    for j, joint in enumerate(servo_map.joints):
+        if joint in traj.joint_names:
+            q[:, j] = np.interp(grid, traj.times, traj.q[:, traj.joint_names.index(joint)])
+        else:
+            missing.append(joint)
+    if missing:
+        log.warning("trajectory has no %s: holding them", ", ".join(missing))
+    inside = np.clip(q, limits.lower, limits.upper)
+    clamped = int(np.count_nonzero(np.abs(inside - q) > 1e-12))
+    if clamped:
+        log.warning("%d joint samples were outside the joint or servo limits and were clamped", clamped)
+    limited, slowed = _rate_limit(inside, limits.velocity / rate)
+    times = t0 + np.arange(len(limited)) / rate
+    times[: len(grid)] = grid[: len(limited)]
+    ticks = np.array([servo_map.to_ticks(row) for row in limited], dtype=np.int64)
+    return Commands(times, limited, ticks, clamped, slowed, missing)
+
+
+def _rate_limit(q: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, int]:
+    """Rows of q with each step clipped to `step`, extended until the last row is reached."""
+    out = [q[0].copy()]
+    slowed = 0
+    for row in q[1:]:
+        delta = np.clip(row - out[-1], -step, step)
+        slowed += int(np.count_nonzero(np.abs(delta - (row - out[-1])) > 1e-12))
+        out.append(out[-1] + delta)
+    while np.any(np.abs(q[-1] - out[-1]) > 1e-12):
+        out.append(out[-1] + np.clip(q[-1] - out[-1], -step, step))
+    return np.array(out), slowed
+
+
+def ramp(q_from: np.ndarray, q_to: np.ndarray, limits: JointLimits, rate: float) -> np.ndarray:
+    """A quintic (rest-to-rest, minimum-jerk) ramp sampled at `rate`, slow enough for every limit.
+
+    For a distance d over time T the quintic peaks at 1.875 d/T (velocity), 5.774 d/T^2 (acceleration)
+    and 60 d/T^3 (jerk); T is the smallest time that keeps all three within the limits.
+    """
+    d = np.abs(np.asarray(q_to, float) - np.asarray(q_from, float))
+    if not np.any(d > 1e-9):
+        return np.empty((0, len(d)))
+    T = float(np.max(np.maximum.reduce([1.875 * d / limits.velocity, np.sqrt(5.7735 * d / limits.acceleration),
+                                         np.cbrt(60.0 * d / limits.jerk)])))
+    T = math.ceil(T * rate) / rate
+    s = np.arange(1, int(round(T * rate)) + 1) / (T * rate)
+    blend = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+    return q_from + np.outer(blend, q_to - q_from)
+
+
+@dataclass
+class StreamStats:
+    """What a stream achieved, for the report."""
+
+    rate: float                        # Hz asked for
+    baud: int
+    samples: int = 0                   # goal packets sent in the loop
+    ramp_samples: int = 0
+    duration: float = 0.0              # s from the first deadline to the last send
+    intervals: list[float] = field(default_factory=list, repr=False)
+    lateness: list[float] = field(default_factory=list, repr=False)
+    missed: int = 0                    # deadlines whose sample did not go out before the next deadline
+    bytes_tx: int = 0
+    bytes_rx: int = 0
+    clamped: int = 0
+    rate_limited: int = 0
+    poll_failures: int = 0             # polls unanswered or corrupt (a fault after max_misses in a row)
+    stop: str = ""                     # what the safe stop did
+    reason: str = "end of trajectory"
+
+    @property
+    def achieved_rate(self) -> float:
+        """Samples per second actually sent."""
+        return (len(self.intervals) / sum(self.intervals)) if self.intervals else 0.0
+
+    def jitter(self) -> tuple[float, float, float]:
+        """Period jitter |interval - period|: p50, p99, max (s)."""
+        if not self.intervals:
+            return (0.0, 0.0, 0.0)
+        dev = np.abs(np.asarray(self.intervals) - 1.0 / self.rate)
+        return (float(np.percentile(dev, 50)), float(np.percentile(dev, 99)), float(dev.max()))
+
+    @property
+    def bytes_per_s(self) -> float:
+        """Bus bytes (both directions) per second of streaming."""
+        return (self.bytes_tx + self.bytes_rx) / self.duration if self.duration > 0 else 0.0
+
+    @property
+    def utilisation(self) -> float:
+        """Fraction of the bus's bit time used (10 bits per byte: start, 8 data, stop)."""
+        return self.bytes_per_s * 10.0 / self.baud
+
+    def report(self) -> str:
+        """A readable summary."""
+        p50, p99, pmax = self.jitter()
+        late = max(self.lateness) if self.lateness else 0.0
+        return "\n".join([
+            f"streamed {self.samples} samples ({self.ramp_samples} of them the start ramp) in {self.duration:.3f} s: "
+            f"{self.achieved_rate:.2f} Hz achieved of {self.rate:g} Hz",
+            f"period jitter p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms, max {pmax * 1e3:.3f} ms; "
+            f"max lateness {late * 1e3:.3f} ms; missed deadlines {self.missed}",
+            f"bus: {self.bytes_tx} B sent, {self.bytes_rx} B received, {self.bytes_per_s:.0f} B/s, "
+            f"utilisation {100 * self.utilisation:.1f}% at {self.baud} baud",
+            f"safety: {self.clamped} joint samples clamped into limits, {self.rate_limited} velocity-limited, "
+            f"{self.poll_failures} failed polls",
+            f"stopped: {self.reason}; safe stop: {self.stop}",
+        ])
+
+
+def _sleep_until(deadline: float) -> float:
+    """Sleep, then spin, until `deadline` (perf_counter seconds); returns the wake time."""
+    while True:
+        now = time.perf_counter()
+        remaining = deadline - now
+        if remaining <= 0:
+            return now
+        if remaining > SPIN:
+            time.sleep(remaining - SPIN)
+
+
+class Streamer:
+    """Fixed-rate playback on absolute deadlines (t0 + k * period: no drift), with deadline accounting."""
+
+    def __init__(self, bus: ServoBus, limits: JointLimits, rate: float = 100.0, poll: bool = True,
+                 poll_timeout: float | None = None, max_misses: int = 3) -> None:
+        self.bus = bus
+        self.map = bus.map
+        self.limits = limits
+        self.rate = rate
+        self.period = 1.0 / rate
+        self.poll = poll                       # read one servo per period (round robin): feedback + liveness
+        self.poll_timeout = poll_timeout if poll_timeout is not None else min(max(0.5 * self.period, 0.002),
+                                                                              SETUP_TIMEOUT)
+        self.max_misses = max_misses
+        self.last_sent: list[int] | None = None
+        self.torque_on = False
+
+    def present(self) -> np.ndarray:
+        """Every servo's present position (rad), or BusError naming the first that does not answer."""
+        ticks = [self.bus.read_position(s, SETUP_TIMEOUT) for s in self.map.servos]
+        return self.map.to_radians(ticks)
+
+    def run(self, traj: Trajectory) -> StreamStats:
+        """Safe start, stream, safe stop; a fault or Ctrl-C stops safely and then re-raises."""
+        stats = StreamStats(self.rate, self.map.baud)
+        tx0, rx0 = self.bus.transport.bytes_tx, self.bus.transport.bytes_rx
+        q_now = self.present()
+        cmd = commands(traj, self.map, self.limits, self.rate, hold=q_now)
+        stats.clamped, stats.rate_limited = cmd.clamped, cmd.rate_limited
+        start = np.clip(q_now, self.limits.lower, self.limits.upper)
+        ramp_q = ramp(start, cmd.q[0], self.limits, self.rate)
+        rows = np.vstack([np.array([self.map.to_ticks(r) for r in ramp_q], dtype=np.int64).reshape(-1, len(q_now)),
+                          cmd.ticks])
+        stats.ramp_samples = len(ramp_q)
+        self.rows = rows
+        log.info("streaming %d samples (%d ramp) to %d servos at %g Hz", len(rows), len(ramp_q), len(q_now),
+                 self.rate)
+        try:
+            here = self.map.to_ticks(start)
+            self.bus.write_goals(here, self.period)
+            self.last_sent = here
+            self.bus.set_torque(True)
+            self.torque_on = True
+            self._loop(rows, stats)
+        except KeyboardInterrupt:
+            stats.reason = "interrupted (SIGINT)"
+            stats.stop = self.safe_stop()
+            raise
+        except BusError as exc:
+            stats.reason = f"fault: {exc}"
+            stats.stop = self.safe_stop()
+            raise BusError(f"{exc}; safe stop: {stats.stop}") from None
+        finally:
+            stats.bytes_tx = self.bus.transport.bytes_tx - tx0
+            stats.bytes_rx = self.bus.transport.bytes_rx - rx0
+            self.stats = stats
+        stats.stop = self.safe_stop()
+        return stats
+
+    def _loop(self, rows: np.ndarray, stats: StreamStats) -> None:
+        """Send row k at deadline t0 + k * period; skip (and count) rows whose time has passed."""
+        n = len(self.map.servos)
+        t0 = time.perf_counter() + self.period
+        k = polled = misses = 0
+        last_send = None
+        while k < len(rows):
+            deadline = t0 + k * self.period
+            woke = _sleep_until(deadline)
+            ticks = [int(v) for v in rows[k]]
+            self.bus.write_goals(ticks, self.period)
+            self.last_sent = ticks
+            if last_send is not None:
+                stats.intervals.append(woke - last_send)
+            stats.lateness.append(woke - deadline)
+            last_send = woke
+            stats.samples += 1
+            stats.duration = woke - t0 + self.period
+            if self.poll:
+                try:
+                    self.bus.read_position(self.map.servos[polled % n], self.poll_timeout)
+                    polled, misses = polled + 1, 0
+                except PortError:
+                    raise
+                except BusError as exc:
+                    misses += 1
+                    stats.poll_failures += 1
+                    if misses >= self.max_misses:
+                        raise BusError(f"{exc} ({misses} polls in a row)") from None
+            k += 1
+            done = time.perf_counter()
+            if k < len(rows) and done > t0 + (k + 1) * self.period:
+                behind = int((done - t0) / self.period) - k
+                stats.missed += behind
+                k += min(behind, len(rows) - 1 - k)
+                last_send = None
+
+    def safe_stop(self) -> str:
+        """Apply the stop policy with packets that need no reply; says what was done."""
+        if not self.torque_on:
+            return "nothing to stop (torque was never enabled)"
+        try:
+            if self.map.stop_policy == "torque_off":
+                self.bus.set_torque(False)
+                self.torque_on = False
+                return "torque off"
+            if self.last_sent is not None:
+                self.bus.write_goals(self.last_sent, self.period)
+            return "hold (last goals re-sent, torque on)"
+        except BusError as exc:
+            log.error("safe stop could not be sent: %s", exc)
+            return f"could not be sent ({exc})"

@@ -1,0 +1,119 @@
+"""Byte transports: a pyserial port, or a virtual bus (a pseudo-terminal with a servo emulator behind it)."""
+
+from __future__ import annotations
+
+import errno
+import logging
+import os
+import select
+import termios
+import time
+import tty
+
+import serial
+
+from ..errors import RetargetError
+
+log = logging.getLogger(__name__)
+
+
+class BusError(RetargetError):
+    """The serial bus failed while talking to the servos (timeout, corrupt reply, port gone)."""
+
+
+class PortError(BusError):
+    """The port itself failed (unplugged, closed, I/O error): nothing more can be sent."""
+
+
+class SerialTransport:
+    """A serial port through pyserial: non-blocking reads under our own deadlines, bounded writes."""
+
+    def __init__(self, device: str, baud: int, write_timeout: float = 0.5) -> None:
+        self.device = device
+        self.baud = baud
+        try:
+            self.port = serial.Serial(device, baud, timeout=0, write_timeout=write_timeout, exclusive=True)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise RetargetError(_open_error(device, exc)) from None
+        self.bytes_tx = 0
+        self.bytes_rx = 0
+
+    def write(self, data: bytes) -> None:
+        """Send `data`, all of it, or raise BusError."""
+        try:
+            sent = self.port.write(data)
+            self.port.flush()
+        except (serial.SerialException, OSError, termios.error) as exc:
+            raise PortError(f"serial port {self.device}: write failed ({exc})") from None
+        if sent != len(data):
+            raise PortError(f"serial port {self.device}: wrote {sent} of {len(data)} bytes")
+        self.bytes_tx += len(data)
+
+    def read(self, size: int, timeout: float) -> bytes:
+        """Up to `size` bytes that arrive within `timeout` seconds (fewer, possibly none, on timeout)."""
+        deadline = time.perf_counter() + timeout
+        out = bytearray()
+        fd = self.port.fileno()
+        while len(out) < size:
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                break
+            try:
+                ready, _, _ = select.select([fd], [], [], remaining)
+                if not ready:
+                    break
+                chunk = os.read(fd, size - len(out))
+            except OSError as exc:
+                raise PortError(f"serial port {self.device}: read failed ({exc})") from None
+            if not chunk:
+                raise PortError(f"serial port {self.device}: port closed")
+            out += chunk
+        self.bytes_rx += len(out)
+        return bytes(out)
+
+    def reset_input(self) -> None:
+        """Drop whatever is waiting to be read (a late reply to an earlier request)."""
+        try:
+            self.port.reset_input_buffer()
+        except (serial.SerialException, OSError, TypeError, termios.error) as exc:
+            raise PortError(f"serial port {self.device}: {exc}") from None
+
+    def close(self) -> None:
+        """Close the port (idempotent)."""
+        try:
+            self.port.close()
+        except (serial.SerialException, OSError, termios.error):
+            pass
+
+
+def _open_error(device: str, exc: Exception) -> str:
+    """One line saying why a serial port did not open."""
+    code = getattr(exc, "errno", None)
+    text = str(exc)
+    if code == errno.ENOENT or "No such file" in text:
+        return f"serial port {device}: no such device (is the adapter plugged in?)"
+    if code in (errno.EBUSY, errno.EAGAIN) or "exclusively lock" in text or "busy" in text.lower():
+        return f"serial port {device}: busy (another program has it open)"
+    if code == errno.EACCES or "Permission denied" in text:
+        return f"serial port {device}: permission denied (add yourself to the dialout group)"
+    return f"serial port {device}: cannot open ({text})"
+
+
+class PtyPair:
+    """A raw pseudo-terminal: the host opens `slave_name` with pyserial, the emulator owns `master_fd`."""
+
+    def __init__(self) -> None:
+        self.master_fd, self._slave_fd = os.openpty()
+        tty.setraw(self._slave_fd)
+        self.slave_name = os.ttyname(self._slave_fd)
+
+    def close(self) -> None:
+        """Close both ends (idempotent)."""
+        for attr in ("master_fd", "_slave_fd"):
+            fd = getattr(self, attr)
+            if fd >= 0:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+                setattr(self, attr, -1)
