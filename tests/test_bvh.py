@@ -93,6 +93,18 @@ def test_real_arms_hang_down_and_left_is_left(real):
     assert np.mean(frames[:, :, 2] @ up) > 0.95
 
 
+def test_real_capture_encodes_to_a_walk_score(real):
+    """The walk, notated: both upper arms stay low (hanging, swinging) in every state."""
+    from retarget.observe import encode
+
+    score = encode(real)
+    for part in ("left_upper_arm", "right_upper_arm", "left_forearm", "right_forearm", "left_hand", "head"):
+        assert score.parts[part], part
+    for part in ("left_upper_arm", "right_upper_arm"):
+        assert all(e.symbol.level.value == "low" for e in score.parts[part])
+    assert all(0.0 <= e.end <= real.duration + 1e-9 for e in score.parts["left_forearm"])
+
+
 def test_read_capture_dispatches_to_bvh(shared_data):
     motion = read_capture(shared_data / REAL)
     assert motion.n_frames == 1064 and motion.source.endswith(".bvh")
