@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import logging
-import re
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +22,6 @@ ARM_JOINTS = ("shoulder_left", "elbow_left", "wrist_left", "shoulder_right", "el
 # An interval longer than this many nominal frame periods counts as dropped frames.
 DROP_THRESHOLD_PERIODS = 1.5
 _COMPONENTS = ("x", "y", "z", "tracking state")
-_BLANK_FIELD = re.compile(r"(?:^|,)\s*(?:,|$)")
 
 
 def _field_name(column: int) -> str:
@@ -76,20 +73,18 @@ def _parse_table(path: Path) -> tuple[np.ndarray, list[int]]:
     for k, row in enumerate(rows):
         if row.count(",") != FIELDS_PER_ROW - 1:
             _check_row(row.split(","), path, line_numbers[k])
-    joined = ",".join(rows)
-    flat = np.empty(0)
-    if not _BLANK_FIELD.search(joined):  # numpy's parser reads a blank field as -1
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", DeprecationWarning)
-                flat = np.fromstring(joined, sep=",")  # fast C parser; bad rows are located below
-        except ValueError:
-            pass
-    if flat.size != len(rows) * FIELDS_PER_ROW or not np.all(np.isfinite(flat)):
-        for k, row in enumerate(rows):
-            _check_row(row.split(","), path, line_numbers[k])
-        raise InputError("cannot parse the file as Kinect CSV", path=path)
-    return flat.reshape(len(rows), FIELDS_PER_ROW), line_numbers
+    try:
+        table = np.loadtxt(rows, delimiter=",", dtype=float, ndmin=2)  # fast C parser
+    except ValueError:
+        table = None
+    if table is None or table.shape != (len(rows), FIELDS_PER_ROW) or not np.all(np.isfinite(table)):
+        checked = []
+        for k, row in enumerate(rows):  # locate the bad field for the message
+            fields = row.split(",")
+            _check_row(fields, path, line_numbers[k])
+            checked.append([float(f) for f in fields])
+        table = np.array(checked)
+    return table, line_numbers
 
 
 def find_dropped_frames(ticks: np.ndarray) -> dict:
