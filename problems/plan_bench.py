@@ -6,8 +6,9 @@ the other three captures (leave-one-out). Both wrists are compared as shoulder->
 normalised to arm length (upper arm + forearm): in real time (robot and person at the same capture time),
 time-warped (the person at score time t against the robot at the same phase between its key poses, which
 separates the path's shape from the lag that stretches add) and as paths (each person sample to the nearest
-robot sample). Timing: every library gesture and a 10-minute score
-(library gestures back to back) planned on g1, best of a few runs.
+robot sample); stretched segments and planning time (dictionary: including the via poses' decoding) per
+method. Timing: every library gesture and a 10-minute score (library gestures back to back) planned on g1,
+best of a few runs.
 
     /work/venv/bin/python problems/plan_bench.py [--robots g1,talos] [--repeat 3] [--gestures 92]
 """
@@ -23,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from retarget.decode import KeyPoses, decode
-from retarget.dictionary import MotionDictionary, learn
+from retarget.dictionary import learn
 from retarget.io import read_capture, read_score
 from retarget.observe import encode
 from retarget.observe.directions import part_tracks
@@ -110,18 +111,21 @@ def path_report(robots: list[str]) -> None:
         via = robot_via_decoder(robot)
         print(f"\n== wrist vs person on {name} (normalised to arm length; 4 captures, both wrists) ==")
         totals: dict[str, dict[str, list]] = {m: {k: [] for k in kinds} for m in METHODS}
-        at_keys, rows, stretched = [], [], {m: 0 for m in METHODS}
+        at_keys, rows, stretched, seconds, segments = [], [], {m: 0 for m in METHODS}, {m: 0.0 for m in METHODS}, 0
         with tempfile.TemporaryDirectory() as tmp:
             for i, (capture, motion, score) in enumerate(zip(captures, motions, scores)):
                 book = learn([m for j, m in enumerate(motions) if j != i], Path(tmp) / f"loo{i}.sqlite")
                 keyposes = decode(score, robot)
                 times, person, valid = person_wrists(motion)
                 at_keys.append(keypose_distances(robot, keyposes, times, person, valid))
+                segments += len(keyposes.times) - 1
                 for method, options in METHODS.items():
                     options = dict(options)
                     guided = options.pop("guided", False)
+                    start = time.perf_counter()
                     result = plan(keyposes, robot.limits, dictionary=book if guided else None,
                                   decoder=via if guided else None, **options)
+                    seconds[method] += time.perf_counter() - start
                     stretched[method] += len(result.stretches)
                     for kind, d in distances(robot, keyposes, result, times, person, valid).items():
                         totals[method][kind].append(d)
@@ -133,11 +137,12 @@ def path_report(robots: list[str]) -> None:
         print("\n".join(rows))
         keys = np.concatenate(at_keys)
         print(f"  at the key frames only (decoding, no planning): mean {keys.mean():.3f}, max {keys.max():.3f}")
-        print(f"  {'method':24s} {'stretched':>9s}" + "".join(f" {k + ' mean':>15s} {k + ' max':>14s}" for k in kinds))
+        print(f"  {'method':24s} {'stretched':>9s} {'ms/segment':>10s}"
+              + "".join(f" {k + ' mean':>15s} {k + ' max':>14s}" for k in kinds))
         for method, per_kind in totals.items():
             cells = "".join(f" {np.concatenate(per_kind[k]).mean():15.3f} {np.concatenate(per_kind[k]).max():14.3f}"
                             for k in kinds)
-            print(f"  {method:24s} {stretched[method]:9d}{cells}")
+            print(f"  {method:24s} {stretched[method]:9d} {1e3 * seconds[method] / segments:10.3f}{cells}")
 
 
 def best_time(fn, repeat: int) -> float:

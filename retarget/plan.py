@@ -1,4 +1,4 @@
-"""Trajectories between key poses: Ruckig (jerk-limited), linear and cubic baselines, the motion dictionary."""
+"""Trajectories between key poses: Ruckig (jerk-limited), linear and cubic baselines, shaped by observed paths."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import io
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 import ruckig
@@ -105,6 +105,13 @@ _PASS_SCALES = (1.0, 0.5, 0.25, 0.0)   # tried fractions of a knot's pass-throug
 # key poses' joints. The warm start is the previous pose on the path, the reference the straight blend of the two
 # key poses at that time (what the targets leave free, such as the torso's turn, follows it).
 ViaDecoder = Callable[[Mapping[str, np.ndarray], np.ndarray, np.ndarray], np.ndarray]
+
+
+class PathBook(Protocol):
+    """Where observed paths come from (retarget.dictionary.MotionDictionary)."""
+
+    def most_likely(self, part: str, from_state: Symbol, to_state: Symbol) -> np.ndarray | None:
+        """Directions [S, 3] of the most often seen path of a transition, or None."""
 
 
 @dataclass
@@ -371,7 +378,7 @@ def _via_directions(path: np.ndarray, start: np.ndarray, end: np.ndarray, s: flo
     return v / norm if norm > 1e-6 else None
 
 
-def _waypoints(keyposes: KeyPoses, q: np.ndarray, lim: _Limits, pass_through: bool, dictionary: "object | None",
+def _waypoints(keyposes: KeyPoses, q: np.ndarray, lim: _Limits, pass_through: bool, dictionary: PathBook | None,
                decoder: ViaDecoder | None, vias: int) -> tuple[_Waypoints, list[int]]:
     """Key poses (and, with a dictionary, via poses decoded from the most likely stored paths) to pass through."""
     rows, wanted, stop, segment, guided = [q[0]], [], [True], [], []
@@ -395,7 +402,7 @@ def _waypoints(keyposes: KeyPoses, q: np.ndarray, lim: _Limits, pass_through: bo
     return _Waypoints(np.array(rows), np.array(wanted, float), np.array(stop, bool), np.array(segment, int)), guided
 
 
-def _segment_vias(keyposes: KeyPoses, k: int, q: np.ndarray, lim: _Limits, dictionary: "object",
+def _segment_vias(keyposes: KeyPoses, k: int, q: np.ndarray, lim: _Limits, dictionary: PathBook,
                   decoder: ViaDecoder, fractions: np.ndarray) -> list[np.ndarray] | None:
     """Via poses for segment k through the most likely stored paths of its parts; None if no part has one."""
     before, after = keyposes.parts[k] or {}, keyposes.parts[k + 1] or {}
@@ -428,7 +435,7 @@ def _segment_vias(keyposes: KeyPoses, k: int, q: np.ndarray, lim: _Limits, dicti
 
 
 def plan(keyposes: KeyPoses, limits: JointLimits, rate_hz: float = 100.0, method: str = "ruckig",
-         pass_through: bool = False, dictionary: "object | None" = None, decoder: ViaDecoder | None = None,
+         pass_through: bool = False, dictionary: PathBook | None = None, decoder: ViaDecoder | None = None,
          vias: int = 3) -> PlanResult:
     """Join key poses into a trajectory sampled at rate_hz, timed to the score and within every joint limit.
 

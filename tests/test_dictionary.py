@@ -4,7 +4,6 @@ captures, and the planner shaping segments through the most likely stored path."
 from __future__ import annotations
 
 import sqlite3
-from pathlib import Path
 
 import numpy as np
 import pytest
