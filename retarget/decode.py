@@ -108,7 +108,7 @@ class Decoder:
                  damping: float = 1e-8, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 1e-10,
                  rtol: float = 1e-6, stall: float = 1e-4,
                  trust_radius: float = 0.6, collision: bool = True, margin: float = 0.01,
-                 activation: float = 0.06) -> None:
+                 activation: float = 0.04) -> None:
         self.robot = robot
         self.solver = solver or default_solver()
         if self.solver not in qpsolvers.available_solvers:
@@ -129,6 +129,10 @@ class Decoder:
         self.yaw_index, self.yaw_sign = self._yaw()
         self.collision = (SelfCollision(robot, margin=margin, activation=activation)
                           if collision and robot.collision_model is not None else None)
+        # does any decoded joint move the chest frame (then targets turn with it and enter the Jacobian)?
+        body_support = set(robot.model.supports[robot.model.frames[robot.body_frame].parentJoint])
+        self.body_moves = any(robot.model.getJointId(j) in body_support for j in robot.joint_names)
+        self._setup_frames()
 
     def _yaw(self) -> tuple[int | None, float]:
         """Index of the torso yaw joint in joint_names and the sign that makes + a turn to the left."""
@@ -144,9 +148,19 @@ class Decoder:
         up = r.body_rotation()[:, 2]
         return i, (1.0 if axis @ up >= 0 else -1.0)
 
+    def _setup_frames(self) -> None:
+        """Per part-frame column masks, so that all segment Jacobians come from one pass over data.J."""
+        r = self.robot
+        m = r.model
+        frames = sorted({f for pair in r.part_frames.values() for f in pair} | {r.body_frame})
+        self.frames = np.array(frames, dtype=int)
+        self.slot = {f: i for i, f in enumerate(frames)}
+        joints = [m.getJointId(j) for j in r.joint_names]
+        self.mask = np.array([[j in set(m.supports[m.frames[f].parentJoint]) for j in joints] for f in frames], float)
+
     def _evaluate(self, q: np.ndarray, targets: dict[str, np.ndarray], yaw: float | None,
                   jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
-        """Stacked weighted residual and its Jacobian over joint_names at q."""
+        """Stacked residual and its Jacobian over joint_names at q (torso row weighted)."""
         r = self.robot
         m, d = r.model, r.data
         full = r.full_q(q)
@@ -156,31 +170,35 @@ class Decoder:
         else:
             pin.framesForwardKinematics(m, d, full)
         rb = d.oMf[r.body_frame].rotation @ r.body_axes
-        res, jac = [], []
-        if jacobian and targets:
-            jw_body = pin.getFrameJacobian(m, d, r.body_frame, LWA)[3:, r.idx_v]
-        for part, target in targets.items():
-            fa, fb = r.part_frames[part]
-            seg = d.oMf[fb].translation - d.oMf[fa].translation
-            length = np.linalg.norm(seg)
-            u = seg / length
-            dw = rb @ target
-            res.append(u - dw)
+        parts = list(targets)
+        res = np.zeros(3 * len(parts) + (1 if yaw is not None and self.yaw_index is not None else 0))
+        jac = np.zeros((len(res), r.dof)) if jacobian else None
+        if parts:
+            pos = np.array([d.oMf[int(f)].translation for f in self.frames])
+            ia = np.array([self.slot[r.part_frames[p][0]] for p in parts])
+            ib = np.array([self.slot[r.part_frames[p][1]] for p in parts])
+            seg = pos[ib] - pos[ia]
+            length = np.linalg.norm(seg, axis=1)
+            u = seg / length[:, None]
+            dw = np.array([targets[p] for p in parts]) @ rb.T
+            res[:3 * len(parts)] = (u - dw).ravel()
             if jacobian:
-                ja = pin.getFrameJacobian(m, d, fa, LWA)[:3, r.idx_v]
-                jb = pin.getFrameJacobian(m, d, fb, LWA)[:3, r.idx_v]
-                ju = (np.eye(3) - np.outer(u, u)) / length @ (jb - ja)
-                jac.append(ju + _skew(dw) @ jw_body)
-        if yaw is not None and self.yaw_index is not None:
+                J = d.J[:, r.idx_v]
+                # linear Jacobian of each frame origin: v + w x p, only over the joints that support it
+                lin = (J[:3][None, :, :] - _skews(pos) @ J[3:]) * self.mask[:, None, :]
+                dj = (lin[ib] - lin[ia]) / length[:, None, None]
+                ju = dj - u[:, :, None] * np.einsum("ki,kij->kj", u, dj)[:, None, :]
+                if self.body_moves:
+                    wb = J[3:] * self.mask[self.slot[r.body_frame]]
+                    ju += _skews(dw) @ wb
+                jac[:3 * len(parts)] = ju.reshape(-1, r.dof)
+        if len(res) > 3 * len(parts):
             i = self.yaw_index
-            row = np.zeros(r.dof)
-            row[i] = self.yaw_sign
             w = np.sqrt(self.torso_weight)
-            res.append(np.array([w * (self.yaw_sign * (q[i] - r.rest[i]) - yaw)]))
-            jac.append(w * row[None, :])
-        if not res:
-            return np.zeros(0), np.zeros((0, r.dof)) if jacobian else None
-        return np.concatenate(res), (np.vstack(jac) if jacobian else None)
+            res[-1] = w * (self.yaw_sign * (q[i] - r.rest[i]) - yaw)
+            if jacobian:
+                jac[-1, i] = w * self.yaw_sign
+        return res, jac
 
     def _cost(self, q: np.ndarray, residual: np.ndarray) -> float:
         """The merit: task residuals plus the rest-posture term."""
@@ -189,9 +207,16 @@ class Decoder:
 
     def solve(self, targets: dict[str, np.ndarray], q0: np.ndarray, yaw: float | None = None) -> Solution:
         """Joint configuration pointing each part's segment along its body-frame target, from q0."""
-        q = np.clip(np.asarray(q0, dtype=float), self.lower, self.upper)
+        q0 = np.clip(np.asarray(q0, dtype=float), self.lower, self.upper)
+        return self._gauss_newton(targets, q0, yaw, collide=self.collision is not None)
+
+    def _gauss_newton(self, targets: dict[str, np.ndarray], q: np.ndarray, yaw: float | None,
+                      collide: bool) -> Solution:
+        """Trust-region Gauss-Newton from q; with collide, linearised distance rows at every iterate."""
         n = len(q)
+        col = self.collision if collide else None
         res, jac = self._evaluate(q, targets, yaw)
+        G, h = col.rows(q) if col is not None else (None, None)
         f = self._cost(q, res)
         radius = self.trust_radius
         mu, lam = self.rest_weight, self.damping
@@ -199,14 +224,14 @@ class Decoder:
         it = 0
         stalled = 0
         for it in range(1, self.max_iter + 1):
-            H = jac.T @ jac + np.diag(mu * self.W + lam)
+            H = jac.T @ jac
+            H[np.diag_indices(n)] += mu * self.W + lam
             g = jac.T @ res + mu * self.W * (q - self.robot.rest)
             lb = np.maximum(self.lower - q, -radius)
             ub = np.minimum(self.upper - q, radius)
-            G = h = None
-            if self.collision is not None:
-                G, h = self.collision.rows(q)
             dq = self._qp(H, g, G, h, lb, ub)
+            if dq is None and G is not None:  # linearised constraints out of reach: ask only for no worsening
+                dq = self._qp(H, g, G, np.maximum(h, 0.0), lb, ub)
             if dq is None:
                 radius *= 0.25
                 if radius < 1e-9:
@@ -224,10 +249,11 @@ class Decoder:
             res_new, jac_new = self._evaluate(q_new, targets, yaw)
             f_new = self._cost(q_new, res_new)
             rho = (f - f_new) / pred
-            log.debug("it %d f %.3e pred %.3e f_new %.3e rho %.3f step %.3e radius %.3e", it, f, pred, f_new, rho, step, radius)
             if rho > 1e-4:
                 stalled = stalled + 1 if f - f_new < self.stall * f else 0
                 q, res, jac, f = q_new, res_new, jac_new, f_new
+                if col is not None:
+                    G, h = col.rows(q)
                 if stalled >= 3:  # large-residual tail: Gauss-Newton creeps; the pose no longer changes its cells
                     converged = True
                     break
@@ -249,17 +275,25 @@ class Decoder:
             return None
 
 
+def _skews(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrices of [k, 3] vectors: [k, 3, 3]."""
+    out = np.zeros((len(v), 3, 3))
+    out[:, 0, 1], out[:, 0, 2], out[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    out[:, 1, 0], out[:, 2, 0], out[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    return out
+
+
 def _skew(v: np.ndarray) -> np.ndarray:
     """Cross-product matrix: _skew(a) @ b == a x b."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 class SelfCollision:
-    """Linearised distance constraints keeping each arm out of the body (torso, head, legs) and the other arm.
+    """Linearised distance constraints keeping each arm out of the torso, the head and the other arm.
 
-    Only arm-vs-body and arm-vs-arm pairs are checked, meshes become convex hulls (fast GJK), pairs touching at
-    the rest pose or between adjacent links are left out (they cannot be separated), and a pair gives a row only
-    when closer than `activation`.
+    Only arm-vs-body and arm-vs-arm pairs are checked (legs are not part of the body here), meshes become convex
+    hulls (fast GJK), pairs closer than the margin at the rest pose or between adjacent links are left out (they
+    cannot be separated), a bounding-sphere test skips far pairs, and only pairs closer than `activation` give rows.
     """
 
     def __init__(self, robot: RobotModel, margin: float = 0.01, activation: float = 0.06) -> None:
@@ -272,86 +306,136 @@ class SelfCollision:
             if hasattr(geom, "buildConvexHull") and not isinstance(geom, pin.hppfcl.Convex):
                 geom.buildConvexHull(True, "Qt")
                 obj.geometry = geom.convex
+            obj.geometry.computeLocalAABB()
         self.geom_model = gm
         groups = self._groups()
-        pairs = []
-        for a in groups["left"]:
-            pairs += [(a, b) for b in groups["body"] + groups["right"]]
-        for a in groups["right"]:
-            pairs += [(a, b) for b in groups["body"]]
-        gm.removeAllCollisionPairs()
+        candidates = [(a, b) for a in groups["left"] for b in groups["body"] + groups["right"]]
+        candidates += [(a, b) for a in groups["right"] for b in groups["body"]]
         parents = robot.model.parents
-        for a, b in pairs:
-            ja, jb = gm.geometryObjects[a].parentJoint, gm.geometryObjects[b].parentJoint
+        objs = gm.geometryObjects
+        self.centre = np.array([np.asarray(o.geometry.aabb_center) for o in objs]).reshape(-1, 3)
+        self.radius = np.array([o.geometry.aabb_radius for o in objs])
+        self.geom_data = pin.GeometryData(gm)
+        self.pairs: list[tuple[int, int]] = []
+        pin.framesForwardKinematics(robot.model, robot.data, robot.q_rest_full)
+        pin.updateGeometryPlacements(robot.model, robot.data, gm, self.geom_data)
+        for a, b in candidates:
+            ja, jb = objs[a].parentJoint, objs[b].parentJoint
             if ja == jb or parents[ja] == jb or parents[jb] == ja:
                 continue
+            if coal_distance(objs[a].geometry, self.geom_data.oMg[a], objs[b].geometry, self.geom_data.oMg[b])[0] > margin:
+                self.pairs.append((a, b))
+        gm.removeAllCollisionPairs()
+        for a, b in self.pairs:
             gm.addCollisionPair(pin.CollisionPair(a, b))
         self.geom_data = pin.GeometryData(gm)
-        d = self.distances(robot.q_rest_full)
-        keep = [p for p, dist in zip(gm.collisionPairs, d) if dist > margin]
-        gm.removeAllCollisionPairs()
-        for p in keep:
-            gm.addCollisionPair(p)
-        self.geom_data = pin.GeometryData(gm)
-        self.pairs = [(p.first, p.second) for p in gm.collisionPairs]
+        for req in self.geom_data.distanceRequests:
+            req.enable_nearest_points = True
+        self.first = np.array([a for a, _ in self.pairs], dtype=int)
+        self.second = np.array([b for _, b in self.pairs], dtype=int)
+        self.joint_of = [int(o.parentJoint) for o in objs]
+        used = sorted(set(self.first) | set(self.second))
+        self.used_centres = [(int(i), self.centre[i]) for i in used]
+        self.used_index = np.zeros(len(objs), dtype=int)
+        self.used_index[used] = np.arange(len(used))
 
     def _groups(self) -> dict[str, list[int]]:
-        """Geometry indices of each arm (everything beyond its first joint that moves it relative to the chest) and of the body."""
+        """Geometry indices of each arm, and of the body: the links carrying the chest (torso, pelvis) and the head."""
         r = self.robot
         m = r.model
         body = set(m.supports[m.frames[r.body_frame].parentJoint])
-        roots = {}
+        roots, head = {}, set()
         for side in ("left", "right"):
             joints = [j for part, (fa, fb) in r.part_frames.items() if part.startswith(side)
                       for j in m.supports[m.frames[fb].parentJoint] if j not in body]
             if joints:
                 roots[side] = min(joints)
+        if "head" in r.part_frames:
+            head = {j for j in m.supports[m.frames[r.part_frames["head"][1]].parentJoint] if j not in body}
         groups = {"left": [], "right": [], "body": []}
         for i, obj in enumerate(self.geom_model.geometryObjects):
             support = set(m.supports[obj.parentJoint])
-            side = next((s for s, root in roots.items() if root in support), "body")
-            groups[side].append(i)
+            side = next((s for s, root in roots.items() if root in support), None)
+            if side is not None:
+                groups[side].append(i)
+            elif obj.parentJoint in body or support & head:
+                groups["body"].append(i)
         return groups
 
-    def distances(self, q_full: np.ndarray) -> np.ndarray:
-        """Signed distance of every checked pair at q (metres; negative = penetration)."""
+    def _closest(self, q_full: np.ndarray, within: float) -> tuple[np.ndarray, list]:
+        """Indices of pairs whose bounding spheres come within `within`, and their exact distance results."""
         r = self.robot
-        if not self.geom_model.collisionPairs:
-            return np.zeros(0)
-        pin.computeDistances(r.model, r.data, self.geom_model, self.geom_data, q_full)
-        return np.array([res.min_distance for res in self.geom_data.distanceResults])
+        if not self.pairs:
+            return np.zeros(0, dtype=int), []
+        pin.framesForwardKinematics(r.model, r.data, q_full)
+        pin.updateGeometryPlacements(r.model, r.data, self.geom_model, self.geom_data)
+        omg = self.geom_data.oMg
+        centres = np.array([omg[i].act(c) for i, c in self.used_centres])
+        centres = centres[self.used_index]
+        gap = np.linalg.norm(centres[self.first] - centres[self.second], axis=1) - self.radius[self.first] - self.radius[self.second]
+        near = np.flatnonzero(gap < within)
+        objs = self.geom_model.geometryObjects
+        results = [_result(pin.computeDistance(self.geom_model, self.geom_data, int(k))) for k in near]
+        return near, results
+
+    def min_distance(self, q_full: np.ndarray) -> float:
+        """Smallest signed distance over the checked pairs (metres; negative = penetration; inf when none is near)."""
+        _, results = self._closest(q_full, self.activation)
+        return min((res[0] for res in results), default=float("inf"))
 
     def rows(self, q: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
         """G, h with G dq <= h meaning d_i + grad d_i . dq >= margin for every pair closer than activation."""
         r = self.robot
         full = r.full_q(q)
-        dist = self.distances(full)
-        close = np.flatnonzero(dist < self.activation)
-        if close.size == 0:
+        near, results = self._closest(full, self.activation)
+        close = [(k, res) for k, res in zip(near, results) if res[0] < self.activation]
+        if not close:
             return None, None
         pin.computeJointJacobians(r.model, r.data, full)
+        jcache: dict[int, np.ndarray] = {}
         G, h = [], []
-        for k in close:
-            res = self.geom_data.distanceResults[int(k)]
-            p1, p2 = res.getNearestPoint1(), res.getNearestPoint2()
-            gap = p2 - p1
-            n = gap / np.linalg.norm(gap) if np.linalg.norm(gap) > 1e-9 else -np.asarray(res.normal)
-            if dist[k] < 0:
-                n = np.asarray(res.normal) * (1.0 if (p2 - p1) @ res.normal <= 0 else -1.0) if np.linalg.norm(gap) <= 1e-9 else -n
-            a, b = self.pairs[int(k)]
-            j1 = self._point_jacobian(self.geom_model.geometryObjects[a].parentJoint, p1)
-            j2 = self._point_jacobian(self.geom_model.geometryObjects[b].parentJoint, p2)
-            G.append(-(n @ (j2 - j1)))
-            h.append(dist[k] - self.margin)
+        for k, (dist, p1, p2, normal) in close:
+            a, b = self.pairs[k]
+            j1 = self._point_jacobian(self.joint_of[a], p1, jcache)
+            j2 = self._point_jacobian(self.joint_of[b], p2, jcache)
+            G.append(-(normal @ (j2 - j1)))
+            h.append(dist - self.margin)
         return np.array(G), np.array(h)
 
-    def _point_jacobian(self, joint: int, point: np.ndarray) -> np.ndarray:
+    def _point_jacobian(self, joint: int, point: np.ndarray, cache: dict[int, np.ndarray]) -> np.ndarray:
         """Linear Jacobian over joint_names of a point fixed to a joint's body (world coordinates)."""
         r = self.robot
         if joint == 0:
             return np.zeros((3, r.dof))
-        j = pin.getJointJacobian(r.model, r.data, joint, LWA)[:, r.idx_v]
+        if joint not in cache:
+            cache[joint] = pin.getJointJacobian(r.model, r.data, joint, LWA)[:, r.idx_v]
+        j = cache[joint]
         return j[:3] - _skew(point - r.data.oMi[joint].translation) @ j[3:]
+
+
+_DIST_REQUEST = pin.hppfcl.DistanceRequest()
+
+
+def _result(res) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance, witness points and unit normal (object 1 to object 2) of a coal DistanceResult."""
+    p1, p2 = res.getNearestPoint1(), res.getNearestPoint2()
+    normal = res.normal
+    if res.min_distance > 1e-9:
+        gap = p2 - p1
+        normal = gap / np.sqrt(gap @ gap)
+    return res.min_distance, p1, p2, normal
+
+
+def coal_distance(g1, m1: pin.SE3, g2, m2: pin.SE3) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance, witness points and unit normal (from object 1 to object 2) of two placed geometries."""
+    res = pin.hppfcl.DistanceResult()
+    pin.hppfcl.distance(g1, pin.hppfcl.Transform3s(m1.rotation, m1.translation),
+                        g2, pin.hppfcl.Transform3s(m2.rotation, m2.translation), _DIST_REQUEST, res)
+    p1, p2 = np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2())
+    normal = np.array(res.normal)
+    if res.min_distance > 1e-9:
+        normal = (p2 - p1) / np.linalg.norm(p2 - p1)
+    return float(res.min_distance), p1, p2, normal
 
 
 def _targets(score: Score, robot: RobotModel, t: float) -> tuple[dict[str, np.ndarray], dict[str, Symbol], float | None]:
