@@ -304,6 +304,12 @@ def test_explicit_mapping_overrides_the_rules():
     assert "spine_shoulder" not in m.joints or "mixamorig:LeftShoulder" not in rig(m, "spine_shoulder")
 
 
+def test_mapping_the_root_elsewhere_keeps_the_up_axis():
+    m = bvh.read(DATA / "cc_base_zup.bvh", mapping={"CC_Base_Hip": "spine_mid"})
+    assert "spine_base" not in m.joints and rig(m, "spine_mid") == ["CC_Base_Hip"]
+    assert m.up_axis == "z"
+
+
 @pytest.mark.parametrize("mapping, words", [
     ({"NoSuchBone": "elbow_left"}, ["NoSuchBone", "mapping"]),
     ({"LeftElbow": "funny_bone"}, ["funny_bone", "canonical"]),

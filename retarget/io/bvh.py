@@ -715,14 +715,19 @@ def to_motion(bvh: Bvh, mapping: dict[str, str] | None = None, scale: float | No
                              field="scale")
         unit, factor = "given", float(scale)
     joints = [c for c in KINECT_JOINTS if c in found]
-    columns = sorted({j for c in joints for j in found[c]})
+    # the up axis from the spine: base (the rig's root if mapped away) to the top (or the shoulders' midpoint)
+    base = found.get("spine_base", [0])
+    top = found.get("spine_shoulder", found["shoulder_left"] + found["shoulder_right"])
+    columns = sorted({j for c in joints for j in found[c]} | set(base) | set(top))
     world = forward_kinematics(sk, bvh.frames, columns) * factor
     col = {j: k for k, j in enumerate(columns)}
-    positions = np.stack([world[:, [col[j] for j in found[c]]].mean(axis=1) for c in joints], axis=1)
-    axis, sign = up_axis(positions[:, joints.index("spine_base")],
-                         positions[:, joints.index("spine_shoulder")] if "spine_shoulder" in joints
-                         else 0.5 * (positions[:, joints.index("shoulder_left")]
-                                     + positions[:, joints.index("shoulder_right")]))
+
+    def track(rig_joints: list[int]) -> np.ndarray:
+        """[T, 3] mean position of some rig joints."""
+        return world[:, [col[j] for j in rig_joints]].mean(axis=1)
+
+    positions = np.stack([track(found[c]) for c in joints], axis=1)
+    axis, sign = up_axis(track(base), track(top))
     if sign < 0:
         log.warning("the spine points along -%s; the capture is upside down in its own coordinates", axis)
     times = np.arange(len(bvh.frames)) * bvh.frame_time
