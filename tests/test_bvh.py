@@ -343,6 +343,9 @@ def test_scale_override_and_bad_scale():
     assert m.joint("shoulder_left")[0] == pytest.approx([18.0, 143.0, 0.0])
     with pytest.raises(InputError, match="scale"):
         bvh.read(DATA / "cmu_zxy.bvh", scale=-1.0)
+    with pytest.raises(InputError, match="scale"):
+        bvh.read(DATA / "cmu_zxy.bvh", scale="big")
+    assert bvh.read(DATA / "cmu_zxy.bvh", scale="0.01").meta["scale"] == 0.01
 
 
 def test_mapping_as_text_option():

@@ -710,10 +710,13 @@ def to_motion(bvh: Bvh, mapping: dict[str, str] | None = None, scale: float | No
     if scale is None:
         unit, factor = guess_scale(sk, found)
     else:
-        if not (np.isfinite(scale) and scale > 0):
-            raise InputError(f"scale must be a positive number of metres per unit, got {scale}", path=path,
+        try:
+            unit, factor = "given", float(scale)
+        except (TypeError, ValueError):
+            factor = float("nan")
+        if not (np.isfinite(factor) and factor > 0):
+            raise InputError(f"scale must be a positive number of metres per unit, got {scale!r}", path=path,
                              field="scale")
-        unit, factor = "given", float(scale)
     joints = [c for c in KINECT_JOINTS if c in found]
     # the up axis from the spine: base (the rig's root if mapped away) to the top (or the shoulders' midpoint)
     base = found.get("spine_base", [0])
