@@ -277,6 +277,19 @@ def _chain_text(names: list[str], channels: str = "Zrotation Xrotation Yrotation
     return "\n".join(lines) + "\n"
 
 
+def test_hand_is_the_knuckle_past_a_metacarpal(tmp_path):
+    # the left middle finger's first bone renamed a palm bone, as Perception Neuron and HumanIK rigs have
+    text = (DATA / "mixamo_prefix.bvh").read_text()
+    text = text.replace("mixamorig:LeftHandMiddle1", "mixamorig:LeftInHandMiddle")
+    text = text.replace("mixamorig:LeftHandMiddle2", "mixamorig:LeftHandMiddle1")
+    path = tmp_path / "metacarpal.bvh"
+    path.write_text(text)
+    m = bvh.read(path)
+    assert rig(m, "hand_left") == ["mixamorig:LeftHandMiddle1"]
+    assert rig(m, "hand_tip_left") == ["mixamorig:LeftHandMiddle1/End Site"]
+    assert rig(m, "hand_right") == ["mixamorig:RightHandMiddle1"]
+
+
 def test_explicit_mapping_for_unknown_names(tmp_path):
     names = ["Torso", "A1", "A2", "A3", "A4", "B1", "B2", "B3", "B4"]
     path = tmp_path / "odd.bvh"

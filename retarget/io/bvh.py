@@ -458,6 +458,11 @@ class RigName:
         """An end marker (End Site, '..._End', 'HeadTop_End', 'Finger0Nub', 'HandTip')."""
         return not self.words or self.words[-1] in _END
 
+    @property
+    def metacarpal(self) -> bool:
+        """A palm bone ('LeftInHandIndex', 'metacarpal_index_l'), before a finger's first knuckle."""
+        return "in" in self.words or self.has("metacarpal", "carpal")
+
     def finger(self) -> str | None:
         """Which finger the name is of (thumb, index, middle, finger) or None."""
         for kind, words in _FINGERS.items():
@@ -556,10 +561,15 @@ class _Rig:
         below = [k for k in self._descendants(wrist) if not self.info[k].helper]
         fingers = {kind: self._shallowest([k for k in below if self.info[k].finger() == kind])
                    for kind in _FINGERS}
-        if palm is None:
-            knuckle = fingers["middle"] if fingers["middle"] is not None else fingers["index"]
-            if knuckle is not None:
-                self.found["hand" + s] = [knuckle]
+        if palm is None:  # the hand is the knuckle row: the first middle (else index) joint past any metacarpal
+            for kind in ("middle", "index"):
+                row = [k for k in below if self.info[k].finger() == kind]
+                knuckle = self._shallowest([k for k in row if not self.info[k].metacarpal])
+                if knuckle is None:
+                    knuckle = self._shallowest(row)
+                if knuckle is not None:
+                    self.found["hand" + s] = [knuckle]
+                    break
         else:
             self.found["hand" + s] = [palm]
         tip_root = next((fingers[k] for k in ("middle", "index", "finger") if fingers[k] is not None), None)
