@@ -391,6 +391,14 @@ def rest_positions(skeleton: Skeleton) -> np.ndarray:
 
 # ----------------------------------------------------------------------------------------------------------
 # Rig names -> canonical body joints
+#
+# Names are split into a side and body words (prefixes such as 'mixamorig:', 'CC_Base_', 'Bip01' dropped).
+# Only the wrist is found by name ('wrist', else 'hand'); the rest of the arm is read off the hierarchy:
+# elbow = the wrist's nearest non-helper ancestor, shoulder = the elbow's, clavicle = the shoulder's when
+# it is on the same side. So 'LeftShoulder' is the clavicle in MotionBuilder/Mixamo rigs (its child
+# 'LeftArm' leads to the elbow) and the shoulder joint in CMU-derived ones (its parent is 'LeftCollar').
+# Helper bones (twist, roll, share, IK, control) are skipped wherever they sit. Legs work the same way
+# from the ankle ('ankle', else 'foot'). spine_shoulder is the midpoint of the two clavicles' roots.
 
 _TOKEN_RE = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
 _PREFIX_TOKENS = {"mixamorig", "cc", "base", "bip", "character", "def"}
