@@ -43,7 +43,7 @@ class Rig:
         self.limits = servo_joint_limits(self.map)
         self.virtual = VirtualBus(self.map, start=start)
         self.bus = ServoBus(self.virtual.transport, self.map)
-        options.setdefault("poll_timeout", 0.2)  # generous: this machine's CPUs are shared with the emulator
+        options.setdefault("max_misses", 10)  # generous: this machine's CPUs are shared with the emulator
         self.streamer = Streamer(self.bus, self.limits, rate=options.pop("rate", 50), **options)
 
 
@@ -146,7 +146,7 @@ def test_commands_grid_holds_missing_joints_and_ends_on_the_last_sample():
                                          ("close", None)])
 @pytest.mark.parametrize("protocol", ["dynamixel2", "futaba_rs30x"])
 def test_fault_ends_in_error_and_safe_stop(rig, fault, servo, protocol):
-    r = rig(ROBOTS[protocol], poll_timeout=0.03)
+    r = rig(ROBOTS[protocol])
     traj = wave(r.map.joints, seconds=3.0)
     r.virtual.inject(fault, servo, after_packets=12)
     t0 = time.monotonic()

@@ -258,8 +258,8 @@ def _emulate(fd: int, protocol: str, servos: list[EmulatedServo], baud: int | No
 class VirtualBus:
     """A pseudo-terminal pair: pyserial on the host end, an emulator process with the map's servos behind it.
 
-    `wire_timing` makes each reply wait for the time its request and its own bytes take at the map's
-    baud rate, as on a real bus.
+    `wire_timing` makes the bus as slow as a real one at the map's baud rate: each host write takes its
+    bytes' wire time, and each reply waits for the time its request and its own bytes take.
     """
 
     def __init__(self, servo_map: ServoMap, start: dict[int, float] | None = None, wire_timing: bool = True,
@@ -279,7 +279,7 @@ class VirtualBus:
             raise TimeoutError("servo emulator did not start")
         os.close(self.pty.master_fd)       # the child owns the master end now: its close is the unplug
         self.pty.master_fd = -1
-        self.transport = SerialTransport(self.pty.slave_name, servo_map.baud)
+        self.transport = SerialTransport(self.pty.slave_name, servo_map.baud, pace=wire_timing)
         self.transport.device = "virtual"
 
     def _call(self, name: str, *args):

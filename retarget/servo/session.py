@@ -21,7 +21,7 @@ from .transport import SerialTransport
 log = logging.getLogger(__name__)
 
 VIRTUAL = "virtual"
-VIRTUAL_POLL_TIMEOUT = 0.05   # s: the emulator shares this machine's CPUs, so it gets more slack than a port
+VIRTUAL_MAX_MISSES = 10       # the emulator shares this machine's CPUs: more slack for late replies than a port
 DEFAULT_MODEL = {"dynamixel2": "XL-320", "futaba_rs30x": "RS303MR", "feetech_sts": "STS3215"}
 
 
@@ -176,8 +176,7 @@ def stream(traj: Trajectory, servo_map: ServoMap, limits: JointLimits, port: str
            on_start=None) -> StreamStats:
     """Open the bus, stream `traj` with safe start and stop, close the bus; faults raise BusError."""
     with open_bus(port, servo_map) as (bus, virtual):
-        timeout = VIRTUAL_POLL_TIMEOUT if virtual is not None else None
-        streamer = Streamer(bus, limits, rate, poll_timeout=timeout)
+        streamer = Streamer(bus, limits, rate, max_misses=VIRTUAL_MAX_MISSES if virtual is not None else 3)
         if on_start is not None:
             on_start(streamer)
         return streamer.run(traj)

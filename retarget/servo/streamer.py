@@ -11,8 +11,8 @@ Safety is always on:
   which at the stream rate is within one velocity step of where it is), `torque_off` disables torque
   on every servo (the robot goes limp). Stop packets are sync writes, which need no reply, so they go
   out even when the servos have stopped answering;
-- faults never hang: every read has a deadline (half a period while streaming on a real port), writes
-  have a timeout. A port failure is a fault at once; a servo that does not answer a poll, or answers
+- faults never hang: every read has a deadline (while streaming: the rest of the period, so a slow
+  reply never delays the next deadline), writes have a timeout. A port failure is a fault at once; a servo that does not answer a poll, or answers
   with a bad checksum, is polled again the next period, and `max_misses` failures in a row are a fault.
   The loop sends the stop in the period it declares the fault.
 """
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -29,6 +30,7 @@ import numpy as np
 from ..plan import Trajectory
 from ..robot import JointLimits
 from .bus import ServoBus
+from .codec import read
 from .config import ServoMap
 from .transport import BusError, PortError
 
@@ -129,6 +131,7 @@ class StreamStats:
     clamped: int = 0
     rate_limited: int = 0
     poll_failures: int = 0             # polls unanswered or corrupt (a fault after max_misses in a row)
+    polls_skipped: int = 0             # polls left out because the period was already used up
     stop: str = ""                     # what the safe stop did
     reason: str = "end of trajectory"
 
@@ -166,9 +169,19 @@ class StreamStats:
             f"bus: {self.bytes_tx} B sent, {self.bytes_rx} B received, {self.bytes_per_s:.0f} B/s, "
             f"utilisation {100 * self.utilisation:.1f}% at {self.baud} baud",
             f"safety: {self.clamped} joint samples clamped into limits, {self.rate_limited} velocity-limited, "
-            f"{self.poll_failures} failed polls",
+            f"{self.poll_failures} failed polls ({self.polls_skipped} skipped in overrun periods)",
             f"stopped: {self.reason}; safe stop: {self.stop}",
         ])
+
+
+def try_realtime(priority: int = 20) -> bool:
+    """Ask for SCHED_FIFO at `priority` (children forked later inherit it); False where not permitted."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        log.warning("real-time scheduling not available (%s): timing shares the CPU with everything else", exc)
+        return False
+    return True
 
 
 def _sleep_until(deadline: float) -> float:
@@ -193,9 +206,11 @@ class Streamer:
         self.rate = rate
         self.period = 1.0 / rate
         self.poll = poll                       # read one servo per period (round robin): feedback + liveness
-        self.poll_timeout = poll_timeout if poll_timeout is not None else min(max(0.5 * self.period, 0.002),
-                                                                              SETUP_TIMEOUT)
+        self.poll_timeout = poll_timeout if poll_timeout is not None else SETUP_TIMEOUT
         self.max_misses = max_misses
+        reg = self.map.servos[0].model.present_position
+        probe = read(self.map.servos[0].id, reg.address, reg.size)
+        self.poll_cost = (len(bus.codec.encode(probe)) + bus.codec.reply_size(probe)) * 10.0 / self.map.baud
         self.last_sent: list[int] | None = None
         self.torque_on = False
 
@@ -259,9 +274,14 @@ class Streamer:
             last_send = woke
             stats.samples += 1
             stats.duration = woke - t0 + self.period
-            if self.poll:
+            # wait for a poll's reply at most until the next deadline (and poll_timeout); a period already
+            # overrun skips its poll rather than count a servo as silent
+            budget = min(self.poll_timeout, deadline + self.period - time.perf_counter())
+            if self.poll and budget < self.poll_cost:
+                stats.polls_skipped += 1
+            elif self.poll:
                 try:
-                    self.bus.read_position(self.map.servos[polled % n], self.poll_timeout)
+                    self.bus.read_position(self.map.servos[polled % n], budget)
                     polled, misses = polled + 1, 0
                 except PortError:
                     raise

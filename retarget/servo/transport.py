@@ -28,9 +28,10 @@ class PortError(BusError):
 class SerialTransport:
     """A serial port through pyserial: non-blocking reads under our own deadlines, bounded writes."""
 
-    def __init__(self, device: str, baud: int, write_timeout: float = 0.5) -> None:
+    def __init__(self, device: str, baud: int, write_timeout: float = 0.5, pace: bool = False) -> None:
         self.device = device
         self.baud = baud
+        self.pace = pace      # make each write take its wire time at `baud` (a pty has no baud rate of its own)
         try:
             self.port = serial.Serial(device, baud, timeout=0, write_timeout=write_timeout, exclusive=True)
         except (serial.SerialException, OSError, ValueError) as exc:
@@ -40,14 +41,18 @@ class SerialTransport:
 
     def write(self, data: bytes) -> None:
         """Send `data`, all of it, or raise BusError."""
+        start = time.perf_counter()
         try:
-            sent = self.port.write(data)
-            self.port.flush()
+            sent = self.port.write(data)  # handed to the driver; no tcdrain (a pty's waits for the reader)
         except (serial.SerialException, OSError, termios.error) as exc:
             raise PortError(f"serial port {self.device}: write failed ({exc})") from None
         if sent != len(data):
             raise PortError(f"serial port {self.device}: wrote {sent} of {len(data)} bytes")
         self.bytes_tx += len(data)
+        if self.pace:
+            done = start + len(data) * 10.0 / self.baud
+            while time.perf_counter() < done:
+                pass
 
     def read(self, size: int, timeout: float) -> bytes:
         """Up to `size` bytes that arrive within `timeout` seconds (fewer, possibly none, on timeout)."""
