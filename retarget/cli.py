@@ -228,12 +228,12 @@ def _cmd_stream(args) -> int:
     try:
         stats = session.stream(traj, servo_map, limits, args.port, args.rate, on_start=held.append)
     except KeyboardInterrupt:
-        if held and hasattr(held[0], "stats"):
+        if held and held[0].stats is not None:
             print(held[0].stats.report())
         print("retarget: interrupted: safe stop done", file=sys.stderr)
         return 130
     except RetargetError:
-        if held and hasattr(held[0], "stats"):
+        if held and held[0].stats is not None:
             print(held[0].stats.report())
         raise
     print(stats.report())

@@ -266,3 +266,38 @@ def test_sigint_stops_safely(tmp_path):
     assert proc.returncode == 130
     assert "interrupted (SIGINT); safe stop: torque off" in out
     assert "safe stop done" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("robot,protocol,count", [("gesturebot", "dynamixel2", 12), ("lfo9", "futaba_rs30x", 9),
+                                                  ("so100", "feetech_sts", 5)])
+def test_shipped_servo_robots_load_with_their_joint_limits(robot, protocol, count):
+    from retarget.robot import RobotModel
+    from retarget.servo.session import robot_servos
+    servo_map, limits = robot_servos(robot)
+    assert servo_map.protocol == protocol and len(servo_map.servos) == count
+    model = RobotModel.load(robot)
+    for j, name in enumerate(limits.names):
+        lo, hi = servo_map.servos[j].radian_range()
+        assert lo - 1e-9 <= limits.lower[j] <= limits.upper[j] <= hi + 1e-9
+        if name in model.limits.names:
+            i = model.limits.names.index(name)
+            assert limits.lower[j] >= model.limits.lower[i] - 1e-9 and limits.velocity[j] == model.limits.velocity[i]
+
+
+def test_stream_dry_run_from_a_score(shared_data, capsys):
+    score = shared_data / "gesturebot" / "library" / "away.json"
+    assert main(["stream", str(score), "--robot", "gesturebot", "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "dry run: dynamixel2 at 1000000 baud, 12 servos" in out
+    assert "0 joint samples clamped" in out
+
+
+def test_busy_port_is_a_clear_error():
+    from retarget.errors import RetargetError
+    from retarget.servo.transport import SerialTransport
+    virtual = VirtualBus(load_servo_map(ROBOTS["dynamixel2"]))
+    try:
+        with pytest.raises(RetargetError, match="busy"):
+            SerialTransport(virtual.pty.slave_name, 1_000_000)
+    finally:
+        virtual.close()

@@ -26,9 +26,12 @@ class PingResult:
 
 
 class ServoBus:
-    """Send instructions and wait for replies with deadlines; every failure is a BusError naming the servo."""
+    """Send instructions and wait for replies with deadlines; every failure is a BusError naming the servo.
 
-    def __init__(self, transport: SerialTransport, servo_map: ServoMap, codec: Codec | None = None,
+    Without a transport it only builds instructions (dry runs, bus timing).
+    """
+
+    def __init__(self, transport: SerialTransport | None, servo_map: ServoMap, codec: Codec | None = None,
                  timeout: float = 0.05) -> None:
         self.transport = transport
         self.map = servo_map

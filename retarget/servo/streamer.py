@@ -47,7 +47,7 @@ class Commands:
     times: np.ndarray          # [K] s, from the trajectory's first sample
     q: np.ndarray              # [K, n] rad after clamping and rate limiting
     ticks: np.ndarray          # [K, n] int
-    clamped: int = 0           # joint samples moved into the limits
+    clamped: int = 0           # joint samples moved into the limits (by more than half a tick)
     rate_limited: int = 0      # joint samples slowed to the velocity limit
     missing: list[str] = field(default_factory=list)   # mapped joints the trajectory does not name
 
@@ -74,7 +74,8 @@ def commands(traj: Trajectory, servo_map: ServoMap, limits: JointLimits, rate: f
     if missing:
         log.warning("trajectory has no %s: holding them", ", ".join(missing))
     inside = np.clip(q, limits.lower, limits.upper)
-    clamped = int(np.count_nonzero(np.abs(inside - q) > 1e-12))
+    half_tick = np.array([0.5 / s.model.ticks_per_rad for s in servo_map.servos])
+    clamped = int(np.count_nonzero(np.abs(inside - q) > half_tick))   # by more than rounding to a tick
     if clamped:
         log.warning("%d joint samples were outside the joint or servo limits and were clamped", clamped)
     limited, slowed = _rate_limit(inside, limits.velocity / rate)
@@ -213,6 +214,8 @@ class Streamer:
         self.poll_cost = (len(bus.codec.encode(probe)) + bus.codec.reply_size(probe)) * 10.0 / self.map.baud
         self.last_sent: list[int] | None = None
         self.torque_on = False
+        self.stats: StreamStats | None = None       # the latest run's, also after a fault or Ctrl-C
+        self.rows: np.ndarray | None = None         # the latest run's planned goal rows (ramp + trajectory)
 
     def present(self) -> np.ndarray:
         """Every servo's present position (rad), or BusError naming the first that does not answer."""
