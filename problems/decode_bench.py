@@ -227,13 +227,13 @@ def run(robot: RobotModel, method, collider: SelfCollision | None, library, pair
         q = robot.rest.copy()
         for targets, own, yaw in gesture:
             t0 = time.perf_counter()
-            q = method(targets, q, yaw)
+            q = method(targets, q, yaw, own)
             tally.seconds += time.perf_counter() - t0
             tally.add_pose(robot, q, pose_report(robot, q, own), collider)
     for side, pairs in pairs_by_side.items():
         for targets, own, yaw in pairs:
             t0 = time.perf_counter()
-            q = method(targets, robot.rest.copy(), yaw)
+            q = method(targets, robot.rest.copy(), yaw, own)
             tally.seconds += time.perf_counter() - t0
             report = pose_report(robot, q, own)
             tally.poses += 1
@@ -300,12 +300,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name}: {robot.dof} DOF, parts {', '.join(robot.parts)}, solver {decoder.solver}, "
               f"{len(collider.pairs) if collider else 0} collision pairs; reachable pairs "
               f"{', '.join(f'{s} {len(reach[s])}/676' for s in sides)} ({args.samples} samples/arm, {t_reach:.0f} s)")
-        tally = run(robot, lambda tg, q, y: decoder.solve(tg, q, y).q, collider, library, pairs, reach)
+        tally = run(robot, lambda tg, q, y, own: decoder.solve(tg, q, y, cells=own).q, collider, library, pairs, reach)
         for line in summary(name, "qp", tally):
             print(line)
         if name in placo_on:
             baseline = PlacoSolver(robot, decoder.yaw_sign)
-            tally = run(robot, baseline.solve, collider, library, pairs, reach)
+            tally = run(robot, lambda tg, q, y, own: baseline.solve(tg, q, y), collider, library, pairs, reach)
             for line in summary(name, "placo", tally):
                 print(line)
     return 0

@@ -13,7 +13,7 @@ import qpsolvers
 
 from .errors import InputError, RetargetError
 from .io.atomic import atomic_write_text
-from .notation import SEGMENTS, Score, Symbol, angle_deg
+from .notation import SEGMENTS, Direction, Level, Score, Symbol, angle_deg, cell_indices
 from .robot import RobotModel
 
 log = logging.getLogger(__name__)
@@ -108,8 +108,11 @@ class Decoder:
                  damping: float = 1e-8, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 1e-10,
                  rtol: float = 1e-6, stall: float = 1e-4,
                  trust_radius: float = 0.6, collision: bool = True, margin: float = 0.01,
-                 activation: float = 0.04) -> None:
+                 activation: float = 0.04, seed_samples: int = 6000, seeds_per_cell: int = 2) -> None:
         self.robot = robot
+        self.seed_samples = seed_samples
+        self.seeds_per_cell = seeds_per_cell
+        self._seed_table: dict[str, dict] = {}
         self.solver = solver or default_solver()
         if self.solver not in qpsolvers.available_solvers:
             raise RetargetError(f"QP solver '{self.solver}' is not installed "
@@ -133,6 +136,9 @@ class Decoder:
         body_support = set(robot.model.supports[robot.model.frames[robot.body_frame].parentJoint])
         self.body_moves = any(robot.model.getJointId(j) in body_support for j in robot.joint_names)
         self._setup_frames()
+        self.arms = {side: [f"{side}_{p}" for p in ("upper_arm", "forearm")] for side in ("left", "right")
+                     if all(f"{side}_{p}" in robot.parts for p in ("upper_arm", "forearm"))}
+        self.arm_index = {side: self._arm_joints(parts) for side, parts in self.arms.items()}
 
     def _yaw(self) -> tuple[int | None, float]:
         """Index of the torso yaw joint in joint_names and the sign that makes + a turn to the left."""
@@ -147,6 +153,16 @@ class Decoder:
         pin.updateFramePlacements(r.model, r.data)
         up = r.body_rotation()[:, 2]
         return i, (1.0 if axis @ up >= 0 else -1.0)
+
+    def _arm_joints(self, parts: list[str]) -> np.ndarray:
+        """Indices in joint_names of the joints moving these parts relative to the chest (hand joints included)."""
+        r = self.robot
+        m = r.model
+        body = set(m.supports[m.frames[r.body_frame].parentJoint])
+        side = parts[0].split("_")[0]
+        ids = {j for p, (fa, fb) in r.part_frames.items() if p.startswith(side)
+               for j in m.supports[m.frames[fb].parentJoint] if j not in body}
+        return np.array([i for i, n in enumerate(r.joint_names) if m.getJointId(n) in ids], dtype=int)
 
     def _setup_frames(self) -> None:
         """Per part-frame column masks, so that all segment Jacobians come from one pass over data.J."""
@@ -205,18 +221,87 @@ class Decoder:
         e = q - self.robot.rest
         return float(residual @ residual + self.rest_weight * (self.W * e) @ e)
 
-    def solve(self, targets: dict[str, np.ndarray], q0: np.ndarray, yaw: float | None = None) -> Solution:
-        """Joint configuration pointing each part's segment along its body-frame target, from q0."""
+    def solve(self, targets: dict[str, np.ndarray], q0: np.ndarray, yaw: float | None = None,
+              cells: dict[str, Symbol] | None = None) -> Solution:
+        """Joint configuration pointing each part's segment along its body-frame target, from q0.
+
+        With `cells` (the score's own symbols), an arm whose segments do not re-encode to their target cells is
+        solved again from sampled configurations of that arm lying in those cells (plain, then with rows keeping
+        each segment inside its cell); the warm start's solution stays wherever no such start does better.
+        """
         q0 = np.clip(np.asarray(q0, dtype=float), self.lower, self.upper)
-        return self._gauss_newton(targets, q0, yaw, collide=self.collision is not None)
+        sol = self._gauss_newton(targets, q0, yaw, collide=self.collision is not None)
+        if not cells:
+            return sol
+        for side in self._missed_sides(sol.q, cells):
+            sol = self._reseed(side, sol, targets, yaw, cells)
+        return sol
+
+    def _missed_sides(self, q: np.ndarray, cells: dict[str, Symbol]) -> list[str]:
+        """Arms with a part whose achieved cell differs from its target cell."""
+        dirs = self.robot.segment_directions(q)
+        missed = []
+        for side, parts in self.arms.items():
+            if any(p in cells and Symbol.from_vector(dirs[p]) != cells[p] for p in parts):
+                missed.append(side)
+        return missed
+
+    def _reseed(self, side: str, sol: Solution, targets: dict[str, np.ndarray], yaw: float | None,
+                cells: dict[str, Symbol]) -> Solution:
+        """Re-solve one arm from sampled starts in its target cells; keep the first that lands in them."""
+        parts = [p for p in self.arms[side] if p in cells]
+        key = tuple(_cell_key(cells[p].vector()) for p in self.arms[side] if p in cells)
+        if len(parts) != len(self.arms[side]):
+            return sol
+        idx = self.arm_index[side]
+        col = self.collision
+        for seed in self._seeds(side).get(key, []):
+            start = sol.q.copy()
+            start[idx] = seed[idx]
+            if col is not None and col.min_distance(self.robot.full_q(start)) < 0.0:
+                continue
+            for keep in (None, {p: cells[p] for p in parts}):
+                trial = self._gauss_newton(targets, start, yaw, collide=col is not None, keep=keep)
+                if side not in self._missed_sides(trial.q, cells):
+                    return trial
+        return sol
+
+    def _seeds(self, side: str) -> dict[tuple[int, ...], list[np.ndarray]]:
+        """Sampled configurations of one arm, binned by the cells of its upper arm and forearm (built on first use)."""
+        if side not in self._seed_table:
+            r = self.robot
+            m, d = r.model, r.data
+            idx = self.arm_index[side]
+            rng = np.random.default_rng(0)
+            frames = [r.part_frames[p] for p in self.arms[side]]
+            qs = np.tile(r.rest, (self.seed_samples, 1))
+            qs[:, idx] = rng.uniform(self.lower[idx], self.upper[idx], size=(self.seed_samples, len(idx)))
+            vecs = np.empty((self.seed_samples, len(frames), 3))
+            for i, q in enumerate(qs):
+                pin.framesForwardKinematics(m, d, r.full_q(q))
+                rb = d.oMf[r.body_frame].rotation @ r.body_axes
+                for k, (a, b) in enumerate(frames):
+                    vecs[i, k] = rb.T @ (d.oMf[b].translation - d.oMf[a].translation)
+            vecs /= np.linalg.norm(vecs, axis=2, keepdims=True)
+            keys = _cell_keys(vecs.reshape(-1, 3)).reshape(len(qs), len(frames))
+            # prefer samples near the cells' centres
+            closeness = np.einsum("nkj,nkj->n", vecs, np.array([[_CELL_CENTRES[int(c)] for c in row] for row in keys]))
+            table: dict[tuple[int, ...], list[np.ndarray]] = {}
+            for i in np.argsort(-closeness):
+                bucket = table.setdefault(tuple(int(c) for c in keys[i]), [])
+                if len(bucket) < self.seeds_per_cell:
+                    bucket.append(qs[i])
+            self._seed_table[side] = table
+        return self._seed_table[side]
 
     def _gauss_newton(self, targets: dict[str, np.ndarray], q: np.ndarray, yaw: float | None,
-                      collide: bool) -> Solution:
-        """Trust-region Gauss-Newton from q; with collide, linearised distance rows at every iterate."""
+                      collide: bool, keep: dict[str, Symbol] | None = None) -> Solution:
+        """Trust-region Gauss-Newton from q; with collide, linearised distance rows at every iterate; with keep,
+        linearised rows holding each named part's segment inside its cell."""
         n = len(q)
         col = self.collision if collide else None
         res, jac = self._evaluate(q, targets, yaw)
-        G, h = col.rows(q) if col is not None else (None, None)
+        G, h, dmin = self._rows(q, targets, res, jac, col, keep)
         f = self._cost(q, res)
         radius = self.trust_radius
         mu, lam = self.rest_weight, self.damping
@@ -249,11 +334,15 @@ class Decoder:
             res_new, jac_new = self._evaluate(q_new, targets, yaw)
             f_new = self._cost(q_new, res_new)
             rho = (f - f_new) / pred
+            if col is not None or keep:
+                G_new, h_new, dmin_new = self._rows(q_new, targets, res_new, jac_new, col, keep)
+                if dmin_new < min(0.0, dmin) - 1e-6:  # the step went into (or deeper into) a collision: reject it
+                    rho = -1.0
             if rho > 1e-4:
                 stalled = stalled + 1 if f - f_new < self.stall * f else 0
                 q, res, jac, f = q_new, res_new, jac_new, f_new
-                if col is not None:
-                    G, h = col.rows(q)
+                if col is not None or keep:
+                    G, h, dmin = G_new, h_new, dmin_new
                 if stalled >= 3:  # large-residual tail: Gauss-Newton creeps; the pose no longer changes its cells
                     converged = True
                     break
@@ -266,6 +355,28 @@ class Decoder:
                     break
         return Solution(q=q, cost=f, iterations=it, converged=converged)
 
+    def _rows(self, q, targets, res, jac, col, keep) -> tuple[np.ndarray | None, np.ndarray | None, float]:
+        """Inequality rows G dq <= h (collision distances; for parts in keep, their cells' half-spaces) and the
+        smallest signed distance at q."""
+        rows, dmin = [], float("inf")
+        if col is not None:
+            G, h, dmin = col.rows(q)
+            rows.append((G, h))
+        if keep:
+            rb = self.robot.body_rotation()
+            parts = list(targets)
+            for part, sym in keep.items():
+                k = parts.index(part)
+                u = res[3 * k:3 * k + 3] + rb @ targets[part]
+                ju = jac[3 * k:3 * k + 3]
+                normals, offsets = _cell_halfspaces(sym)
+                a = normals @ rb.T  # world-frame normals: a . u >= offset inside the cell
+                rows.append((-(a @ ju), a @ u - offsets))
+        rows = [r for r in rows if r[0] is not None]
+        if not rows:
+            return None, None, dmin
+        return np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows]), dmin
+
     def _qp(self, H, g, G, h, lb, ub) -> np.ndarray | None:
         """One step's bounded QP."""
         try:
@@ -273,6 +384,44 @@ class Decoder:
         except Exception as exc:  # solver backends raise their own error types
             log.debug("QP solver %s failed: %s", self.solver, exc)
             return None
+
+
+_CELL_CENTRES: dict[int, np.ndarray] = {}
+
+
+def _cell_keys(vectors: np.ndarray) -> np.ndarray:
+    """Integer id of each [N, 3] body-frame direction's cell (-1 place high, -2 place low, else 3 * sector + level)."""
+    sector, level = cell_indices(np.asarray(vectors, dtype=float))
+    return np.where(sector < 0, -1 - level // 2, 3 * sector + level)
+
+
+def _cell_key(v: np.ndarray) -> int:
+    """The cell id of one direction."""
+    return int(_cell_keys(np.asarray(v, dtype=float)[None, :])[0])
+
+
+def _fill_centres() -> None:
+    """Unit centre direction of every cell id."""
+    for d in Direction:
+        for lv in Level:
+            v = Symbol(d, lv).vector()
+            _CELL_CENTRES.setdefault(_cell_key(v), v)
+
+
+def _cell_halfspaces(sym: Symbol, inset_deg: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Body-frame half-spaces n . v >= c whose intersection (on the unit sphere) is the symbol's cell, inset a little."""
+    e = np.radians(inset_deg)
+    z = np.array([0.0, 0.0, 1.0])
+    if sym.direction is Direction.PLACE:
+        limit = np.cos(np.radians(22.5) - e)
+        return (z[None, :], np.array([limit])) if sym.level is Level.HIGH else (-z[None, :], np.array([limit]))
+    theta = {Level.HIGH: (22.5, 67.5), Level.MIDDLE: (67.5, 112.5), Level.LOW: (112.5, 157.5)}[sym.level]
+    lo, hi = np.radians(theta[0]) + e, np.radians(theta[1]) - e
+    phi = np.radians(Symbol(sym.direction, Level.MIDDLE).angles_deg()[1])
+    a, b = phi - np.radians(22.5) + e, phi + np.radians(22.5) - e
+    normals = np.array([-z, z, [-np.sin(a), np.cos(a), 0.0], [np.sin(b), -np.cos(b), 0.0]])
+    offsets = np.array([-np.cos(lo), np.cos(hi), 0.0, 0.0])
+    return normals, offsets
 
 
 def _skews(v: np.ndarray) -> np.ndarray:
@@ -383,14 +532,15 @@ class SelfCollision:
         _, results = self._closest(q_full, self.activation)
         return min((res[0] for res in results), default=float("inf"))
 
-    def rows(self, q: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """G, h with G dq <= h meaning d_i + grad d_i . dq >= margin for every pair closer than activation."""
+    def rows(self, q: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None, float]:
+        """G, h with G dq <= h meaning d_i + grad d_i . dq >= margin for every pair closer than activation, and
+        the smallest signed distance (inf when no pair is that close)."""
         r = self.robot
         full = r.full_q(q)
         near, results = self._closest(full, self.activation)
         close = [(k, res) for k, res in zip(near, results) if res[0] < self.activation]
         if not close:
-            return None, None
+            return None, None, float("inf")
         pin.computeJointJacobians(r.model, r.data, full)
         jcache: dict[int, np.ndarray] = {}
         G, h = [], []
@@ -400,7 +550,7 @@ class SelfCollision:
             j2 = self._point_jacobian(self.joint_of[b], p2, jcache)
             G.append(-(normal @ (j2 - j1)))
             h.append(dist - self.margin)
-        return np.array(G), np.array(h)
+        return np.array(G), np.array(h), float(min(h) + self.margin)
 
     def _point_jacobian(self, joint: int, point: np.ndarray, cache: dict[int, np.ndarray]) -> np.ndarray:
         """Linear Jacobian over joint_names of a point fixed to a joint's body (world coordinates)."""
@@ -482,7 +632,7 @@ def decode(score: Score, robot: RobotModel, *, q0: np.ndarray | None = None, **o
     times, poses, reports = [], [], []
     for t in score.times():
         targets, own, yaw = _targets(score, robot, t)
-        q = decoder.solve(targets, q, yaw).q
+        q = decoder.solve(targets, q, yaw, cells=own).q
         times.append(t)
         poses.append(q.copy())
         reports.append(pose_report(robot, q, own))
@@ -502,3 +652,6 @@ def error_table(keyposes: KeyPoses) -> str:
         same = sum(v[1] for v in vals)
         rows.append(f"{part:<16} {np.median(err):>10.2f} {err.max():>8.2f} {same:>5}/{len(vals):<4}")
     return "\n".join(rows)
+
+
+_fill_centres()
