@@ -149,6 +149,8 @@ def _cmd_plan(args) -> int:
     if Path(args.output).suffix.lower() not in (".csv", ".npz"):
         raise InputError("output must end in .csv or .npz", path=args.output)
     robot, keyposes = _plan_input(args.input, args.robot)
+    if args.dictionary and list(keyposes.joint_names) != list(robot.joint_names):
+        raise InputError(f"--dict needs key poses over {robot.name}'s decoder joints", path=args.input)
     book = MotionDictionary(args.dictionary, readonly=True) if args.dictionary else None
     try:
         result = plan(keyposes, robot.limits, rate_hz=args.rate, method=args.method,
