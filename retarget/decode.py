@@ -7,6 +7,7 @@ import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import coal
 import numpy as np
 import pinocchio as pin
 import qpsolvers
@@ -113,6 +114,7 @@ class Decoder:
         self.seed_samples = seed_samples
         self.seeds_per_cell = seeds_per_cell
         self._seed_table: dict[str, dict] = {}
+        self._samples: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.solver = solver or default_solver()
         if self.solver not in qpsolvers.available_solvers:
             raise RetargetError(f"QP solver '{self.solver}' is not installed "
@@ -248,23 +250,33 @@ class Decoder:
 
     def _reseed(self, side: str, sol: Solution, targets: dict[str, np.ndarray], yaw: float | None,
                 cells: dict[str, Symbol]) -> Solution:
-        """Re-solve one arm from sampled starts in its target cells; keep the first that lands in them."""
-        parts = [p for p in self.arms[side] if p in cells]
-        key = tuple(_cell_key(cells[p].vector()) for p in self.arms[side] if p in cells)
-        if len(parts) != len(self.arms[side]):
+        """Re-solve one arm from sampled starts: first those in its target cells (plain, then keeping the cells),
+        then the samples nearest the targets. The first start that lands in the cells wins; otherwise the lowest
+        cost (the warm start's solution unless another is better)."""
+        parts = self.arms[side]
+        if not all(p in cells for p in parts):
             return sol
+        key = tuple(_cell_key(cells[p].vector()) for p in parts)
         idx = self.arm_index[side]
         col = self.collision
-        for seed in self._seeds(side).get(key, []):
+        table = self._seeds(side)
+        qs, vecs = self._samples[side]
+        goal = np.array([cells[p].vector() for p in parts])
+        nearest = [qs[i] for i in np.argsort(-np.einsum("nkj,kj->n", vecs, goal))[:self.seeds_per_cell]]
+        starts = [(q, True) for q in table.get(key, [])] + [(q, False) for q in nearest]
+        best = sol
+        for seed, in_cells in starts:
             start = sol.q.copy()
             start[idx] = seed[idx]
             if col is not None and col.min_distance(self.robot.full_q(start)) < 0.0:
                 continue
-            for keep in (None, {p: cells[p] for p in parts}):
+            for keep in ((None, {p: cells[p] for p in parts}) if in_cells else (None,)):
                 trial = self._gauss_newton(targets, start, yaw, collide=col is not None, keep=keep)
                 if side not in self._missed_sides(trial.q, cells):
                     return trial
-        return sol
+                if trial.cost < best.cost - 1e-6:
+                    best = trial
+        return best
 
     def _seeds(self, side: str) -> dict[tuple[int, ...], list[np.ndarray]]:
         """Sampled configurations of one arm, binned by the cells of its upper arm and forearm (built on first use)."""
@@ -292,6 +304,7 @@ class Decoder:
                 if len(bucket) < self.seeds_per_cell:
                     bucket.append(qs[i])
             self._seed_table[side] = table
+            self._samples[side] = (qs, vecs)
         return self._seed_table[side]
 
     def _gauss_newton(self, targets: dict[str, np.ndarray], q: np.ndarray, yaw: float | None,
@@ -452,7 +465,7 @@ class SelfCollision:
         gm = robot.collision_model.copy()
         for obj in gm.geometryObjects:
             geom = obj.geometry
-            if hasattr(geom, "buildConvexHull") and not isinstance(geom, pin.hppfcl.Convex):
+            if hasattr(geom, "buildConvexHull") and not isinstance(geom, coal.Convex):
                 geom.buildConvexHull(True, "Qt")
                 obj.geometry = geom.convex
             obj.geometry.computeLocalAABB()
@@ -563,7 +576,7 @@ class SelfCollision:
         return j[:3] - _skew(point - r.data.oMi[joint].translation) @ j[3:]
 
 
-_DIST_REQUEST = pin.hppfcl.DistanceRequest()
+_DIST_REQUEST = coal.DistanceRequest()
 
 
 def _result(res) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
@@ -578,9 +591,9 @@ def _result(res) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
 
 def coal_distance(g1, m1: pin.SE3, g2, m2: pin.SE3) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """Signed distance, witness points and unit normal (from object 1 to object 2) of two placed geometries."""
-    res = pin.hppfcl.DistanceResult()
-    pin.hppfcl.distance(g1, pin.hppfcl.Transform3s(m1.rotation, m1.translation),
-                        g2, pin.hppfcl.Transform3s(m2.rotation, m2.translation), _DIST_REQUEST, res)
+    res = coal.DistanceResult()
+    coal.distance(g1, coal.Transform3s(m1.rotation, m1.translation),
+                        g2, coal.Transform3s(m2.rotation, m2.translation), _DIST_REQUEST, res)
     p1, p2 = np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2())
     normal = np.array(res.normal)
     if res.min_distance > 1e-9:

@@ -1,0 +1,195 @@
+"""The QP decoder: exact Jacobians, limits always held, known poses on every robot, key poses and the CLI."""
+
+from __future__ import annotations
+
+import json
+import logging
+from functools import lru_cache
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from retarget.cli import main
+from retarget.decode import Decoder, KeyPoses, decode, pose_report
+from retarget.io import write_score
+from retarget.notation import Direction, Entry, Level, Score, Symbol, angle_deg
+from retarget.robot import RobotModel, known_robots
+
+CELLS = [Symbol(d, lv) for d in Direction for lv in Level if not (d is Direction.PLACE and lv is Level.MIDDLE)]
+
+
+@lru_cache(maxsize=None)
+def robot(name: str) -> RobotModel:
+    """Each robot loaded once per test session."""
+    return RobotModel.load(name)
+
+
+@lru_cache(maxsize=None)
+def decoder(name: str) -> Decoder:
+    """One decoder per robot (its seed table is built once)."""
+    return Decoder(robot(name))
+
+
+def arm_score(state: dict[str, Symbol], times=(1.0,)) -> Score:
+    """A score holding the given part states from the start."""
+    return Score(parts={p: [Entry(0.0, t, s) for t in times] for p, s in state.items()})
+
+
+@pytest.mark.parametrize("name", ["g1", "romeo", "icub"])
+def test_jacobian_matches_finite_differences(name):
+    r = robot(name)
+    dec = Decoder(r, collision=False)
+    rng = np.random.default_rng(3)
+    targets = {p: Symbol(Direction.LEFT_FORWARD, Level.HIGH).vector() for p in r.parts}
+    for _ in range(3):
+        q = rng.uniform(r.limits.lower, r.limits.upper)
+        res, jac = dec._evaluate(q, targets, 0.3)
+        num = np.zeros_like(jac)
+        for i in range(r.dof):
+            e = np.zeros(r.dof)
+            e[i] = 1e-6
+            num[:, i] = (dec._evaluate(q + e, targets, 0.3, False)[0] - dec._evaluate(q - e, targets, 0.3, False)[0]) / 2e-6
+        assert np.abs(jac - num).max() < 1e-6
+
+
+def test_collision_rows_match_distance_changes():
+    r = robot("g1")
+    col = decoder("g1").collision
+    # left forearm across the chest: some pairs are close
+    q = decoder("g1").solve({"left_upper_arm": Symbol(Direction.FORWARD, Level.LOW).vector(),
+                             "left_forearm": Symbol(Direction.RIGHT, Level.MIDDLE).vector()}, r.rest, 0.0).q
+    G, h, dmin = col.rows(q)
+    assert G is not None and dmin >= 0.0
+    rng = np.random.default_rng(0)
+    dq = rng.normal(size=r.dof) * 1e-4
+    near, before = col._closest(r.full_q(q), col.activation)
+    _, after = col._closest(r.full_q(q + dq), col.activation + 0.01)
+    d0 = {int(k): res[0] for k, res in zip(near, before)}
+    # the linearised distances (-G dq) predict the change of the closest pair to first order
+    k = min(d0, key=d0.get)
+    d1 = dict(zip((int(i) for i in col._closest(r.full_q(q + dq), col.activation + 0.01)[0]), (a[0] for a in after)))
+    row = list(sorted(i for i, res in zip(near, before) if res[0] < col.activation)).index(k)
+    assert abs((d1[k] - d0[k]) - (-G[row] @ dq)) < 2e-6
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(CELLS), st.sampled_from(CELLS), st.sampled_from(CELLS),
+                          st.sampled_from(CELLS), st.floats(-60, 60)), min_size=1, max_size=3),
+       st.sampled_from(["g1", "so100", "baxter"]))
+def test_limits_never_violated_on_random_scores(states, name):
+    parts = {"left_upper_arm": [], "left_forearm": [], "right_upper_arm": [], "right_forearm": [], "torso": []}
+    for k, (a, b, c, d, rot) in enumerate(states):
+        t = 0.5 * (k + 1)
+        for part, sym in zip(parts, (a, b, c, d)):
+            parts[part].append(Entry(t - 0.5, t, sym))
+        parts["torso"].append(Entry(t - 0.5, t, rotation_deg=rot))
+    r = robot(name)
+    kp = decode(Score(parts=parts), r, decoder=decoder(name))
+    assert kp.q.shape == (len(states), r.dof)
+    assert np.all(kp.q >= r.limits.lower - 1e-9) and np.all(kp.q <= r.limits.upper + 1e-9)
+    col = decoder(name).collision
+    if col is not None:
+        assert all(col.min_distance(r.full_q(q)) >= 0.0 for q in kp.q)
+
+
+@pytest.mark.parametrize("name", known_robots())
+def test_known_poses_on_every_robot(name):
+    r = robot(name)
+    sides = [s for s in ("left", "right") if f"{s}_upper_arm" in r.parts and f"{s}_forearm" in r.parts]
+    assert sides
+    hanging = {f"{s}_{p}": Symbol(Direction.PLACE, Level.LOW) for s in sides for p in ("upper_arm", "forearm")}
+    sideways = {f"{s}_{p}": Symbol(Direction(s), Level.MIDDLE) for s in sides for p in ("upper_arm", "forearm")}
+    score = Score(parts={p: [Entry(0.0, 1.0, hanging[p]), Entry(1.0, 2.0, sideways[p])] for p in hanging})
+    kp = decode(score, r, decoder=decoder(name))
+    down, out = kp.parts
+    for part, info in out.items():
+        assert info["achieved"] == info["target"], (part, info)
+    for part, info in down.items():
+        if name == "so100" and part == "right_upper_arm":
+            # a table-top arm cannot point its upper arm down: the closest it gets is below horizontal, forward
+            assert info["error_deg"] < 70.0
+        else:
+            assert info["achieved"] == info["target"] == ["place", "low"], (part, info)
+
+
+def test_reachable_cells_are_reached_exactly_with_the_rest_term_small():
+    r = robot("talos")
+    state = {"left_upper_arm": Symbol(Direction.LEFT_FORWARD, Level.MIDDLE),
+             "left_forearm": Symbol(Direction.FORWARD, Level.HIGH),
+             "right_upper_arm": Symbol(Direction.RIGHT, Level.LOW), "right_forearm": Symbol(Direction.RIGHT, Level.LOW)}
+    kp = decode(arm_score(state), r, decoder=decoder("talos"))
+    for info in kp.parts[0].values():
+        assert info["achieved"] == info["target"] and info["error_deg"] < 2.0
+
+
+def test_hand_follows_the_forearm_and_missing_parts_are_logged_once(caplog):
+    r = robot("g1")
+    state = {"left_upper_arm": Symbol(Direction.LEFT, Level.MIDDLE), "left_forearm": Symbol(Direction.FORWARD, Level.MIDDLE),
+             "head": Symbol(Direction.PLACE, Level.HIGH)}
+    with caplog.at_level(logging.WARNING, logger="retarget.decode"):
+        kp = decode(arm_score(state, times=(1.0, 2.0, 3.0)), r, decoder=decoder("g1"))
+    assert sum("no head" in rec.message for rec in caplog.records) == 1
+    assert "head" not in kp.parts[0]
+    dirs = r.segment_directions(kp.q[-1])
+    assert angle_deg(dirs["left_hand"], dirs["left_forearm"]) < 3.0
+
+
+def test_torso_rotation_turns_the_yaw_joint():
+    r = robot("g1")
+    score = Score(parts={"torso": [Entry(0.0, 1.0, rotation_deg=30.0)],
+                         "left_upper_arm": [Entry(0.0, 1.0, Symbol(Direction.FORWARD, Level.MIDDLE))]})
+    kp = decode(score, r, decoder=decoder("g1"))
+    fwd = r.body_rotation(r.full_q(kp.q[0]))[:, 0]
+    # + is a turn to the left: the chest's forward axis points 30 degrees left of the pelvis's
+    assert np.isclose(np.degrees(np.arctan2(fwd[1], fwd[0])), 30.0, atol=0.5)
+    # arm targets turn with the chest
+    assert kp.parts[0]["left_upper_arm"]["achieved"] == ["forward", "middle"]
+
+
+def test_warm_start_resolves_the_reverse_case_by_history():
+    """Upper arm from forward to backward (through the side the history took): the decoder gets there."""
+    r = robot("talos")
+    seq = [Symbol(Direction.FORWARD, Level.MIDDLE), Symbol(Direction.LEFT, Level.MIDDLE), Symbol(Direction.LEFT_BACKWARD, Level.MIDDLE)]
+    score = Score(parts={"left_upper_arm": [Entry(k, k + 1.0, s) for k, s in enumerate(seq)]})
+    kp = decode(score, r, decoder=decoder("talos"))
+    assert [p["left_upper_arm"]["achieved"] for p in kp.parts] == [[s.direction.value, s.level.value] for s in seq]
+
+
+def test_keyposes_json_layout_and_round_trip(tmp_path):
+    r = robot("baxter")
+    state = {"right_upper_arm": Symbol(Direction.RIGHT_FORWARD, Level.MIDDLE), "right_forearm": Symbol(Direction.FORWARD, Level.HIGH)}
+    kp = decode(arm_score(state, times=(0.5, 1.5)), r, decoder=decoder("baxter"))
+    path = tmp_path / "kp.json"
+    kp.save(path)
+    data = json.loads(path.read_text())
+    assert data["robot"] == "baxter" and data["joint_names"] == r.joint_names
+    pose = data["keyposes"][0]
+    assert pose["time"] == 0.5 and len(pose["q"]) == r.dof
+    assert set(pose["parts"]["right_forearm"]) == {"target", "achieved", "error_deg"}
+    back = KeyPoses.load(path)
+    assert np.allclose(back.q, kp.q) and back.parts == kp.parts
+
+
+def test_pose_report_re_encodes_the_robot_segment():
+    r = robot("talos")
+    report = pose_report(r, r.rest, {"left_upper_arm": Symbol(Direction.PLACE, Level.LOW)})
+    assert report["left_upper_arm"]["achieved"] == ["place", "low"]
+    assert report["left_upper_arm"]["error_deg"] == pytest.approx(angle_deg(r.segment_directions(r.rest)["left_upper_arm"], [0, 0, -1]), abs=1e-3)
+
+
+def test_cli_decode_writes_keyposes(tmp_path, capsys):
+    state = {"left_upper_arm": Symbol(Direction.LEFT, Level.MIDDLE), "left_forearm": Symbol(Direction.LEFT, Level.HIGH)}
+    score_path = tmp_path / "score.json"
+    write_score(arm_score(state), score_path)
+    out = tmp_path / "kp.json"
+    assert main(["decode", str(score_path), "--robot", "talos", "-o", str(out)]) == 0
+    assert "left_forearm" in capsys.readouterr().out
+    kp = KeyPoses.load(out)
+    assert kp.robot == "talos" and kp.parts[0]["left_forearm"]["achieved"] == ["left", "high"]
+
+
+def test_unknown_solver_is_a_clear_error():
+    with pytest.raises(Exception, match="not installed"):
+        Decoder(robot("so100"), solver="no_such_solver")
