@@ -3,7 +3,8 @@
 1. --seconds (default 60) at 100 Hz: missed deadlines (target 0), period jitter p50/p99/max (target
    p99 < 1 ms), achieved rate, bus bytes and utilisation.
 2. The highest rate the loop sustains: short runs at rising rates; a rate is sustained when no
-   deadline is missed and the achieved rate is within 0.5 % of it. Compared with the bus's theoretical
+   deadline is missed, the achieved rate is within 0.5 % of it and no poll had to be skipped
+   (a reply that cannot fit in the period means the bus, not the loop, is the limit). Compared with the bus's theoretical
    maximum for the same packets: baud / (10 bits x bytes per period), where a period carries one goal
    sync write for all 12 servos and one present-position read with its status reply.
 
@@ -28,7 +29,7 @@ from retarget.plan import Trajectory  # noqa: E402
 from retarget.servo.bus import ServoBus  # noqa: E402
 from retarget.servo.emulator import VirtualBus  # noqa: E402
 from retarget.servo.session import VIRTUAL_MAX_MISSES, cycle_bytes, max_rate, robot_servos  # noqa: E402
-from retarget.servo.streamer import Streamer, StreamStats, _sleep_until, try_realtime  # noqa: E402
+from retarget.servo.streamer import SPIN, Streamer, StreamStats, _sleep_until  # noqa: E402
 from retarget.servo.transport import BusError  # noqa: E402
 
 PROBE_RATES = (100, 200, 400, 600, 800, 1000, 1100, 1200, 1300, 1500, 2000)
@@ -45,13 +46,13 @@ def gesture(servo_map, limits, seconds: float) -> Trajectory:
     return Trajectory(servo_map.joints, t, q)
 
 
-def run(servo_map, limits, traj: Trajectory, rate: float) -> StreamStats:
+def run(servo_map, limits, traj: Trajectory, rate: float, spin: float) -> StreamStats:
     """One stream on a fresh virtual bus whose servos start at the trajectory's first pose."""
     start = dict(zip(servo_map.ids, servo_map.to_ticks(traj.q[0])))
     virtual = VirtualBus(servo_map, start=start)
     try:
         bus = ServoBus(virtual.transport, servo_map)
-        streamer = Streamer(bus, limits, rate=rate, max_misses=VIRTUAL_MAX_MISSES)
+        streamer = Streamer(bus, limits, rate=rate, max_misses=VIRTUAL_MAX_MISSES, spin=spin)
         stats = streamer.run(traj)
         goals = virtual.goals()
         final = dict(zip(servo_map.ids, servo_map.to_ticks(limits.clamp(traj.q[-1]))))
@@ -62,18 +63,18 @@ def run(servo_map, limits, traj: Trajectory, rate: float) -> StreamStats:
         virtual.close()
 
 
-def baseline(seconds: float, rate: float) -> tuple[float, float, float]:
+def baseline(seconds: float, rate: float, spin: float) -> tuple[float, float, float]:
     """Period jitter (p50, p99, max) of the streamer's own sleep-until-deadline with nothing else to do."""
     period = 1.0 / rate
     t0 = time.perf_counter() + period
-    woke = [_sleep_until(t0 + k * period) for k in range(int(seconds * rate))]
+    woke = [_sleep_until(t0 + k * period, spin) for k in range(int(seconds * rate))]
     dev = np.abs(np.diff(woke) - period)
     return float(np.percentile(dev, 50)), float(np.percentile(dev, 99)), float(dev.max())
 
 
 def sustained(stats: StreamStats, rate: float) -> bool:
-    """No missed deadline and the achieved rate within 0.5 % of the asked one."""
-    return stats.missed == 0 and abs(stats.achieved_rate - rate) <= 0.005 * rate
+    """No missed deadline, no skipped poll, and the achieved rate within 0.5 % of the asked one."""
+    return stats.missed == 0 and stats.polls_skipped == 0 and abs(stats.achieved_rate - rate) <= 0.005 * rate
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -82,15 +83,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="length of the 100 Hz run (default 60)")
     parser.add_argument("--probe-seconds", type=float, default=3.0, help="length of each rate probe (default 3)")
     parser.add_argument("--robot", default="gesturebot")
-    parser.add_argument("--realtime", action="store_true", help="ask for SCHED_FIFO (host loop and emulator)")
+    parser.add_argument("--busy-wait", action="store_true",
+                        help="spin through each whole period instead of sleeping (a core of its own)")
     args = parser.parse_args(argv)
-    rt = try_realtime() if args.realtime else False
+    spin = 1.0 if args.busy_wait else SPIN
 
     servo_map, limits = robot_servos(args.robot)
     per_cycle = cycle_bytes(servo_map)
     print(f"robot {args.robot}: {len(servo_map.servos)} servos, {servo_map.protocol}, {servo_map.baud} baud; "
           f"CPUs {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}, "
-          f"scheduler {'SCHED_FIFO (host loop and emulator)' if rt else 'normal'}")
+          f"{'busy-wait' if args.busy_wait else f'sleep, then spin the last {SPIN * 1e3:g} ms'} before each deadline")
     print(f"per period: goal sync write {cycle_bytes(servo_map, poll=False)} B + position poll "
           f"{per_cycle - cycle_bytes(servo_map, poll=False)} B = {per_cycle} B")
     print(f"theoretical bus maximum: {max_rate(servo_map, per_cycle):.0f} Hz with the poll, "
@@ -98,13 +100,13 @@ def main(argv: list[str] | None = None) -> int:
           "(before the servos' return delay time)")
 
     print(f"\n--- {args.seconds:g} s at 100 Hz ---")
-    stats = run(servo_map, limits, gesture(servo_map, limits, args.seconds), 100.0)
+    stats = run(servo_map, limits, gesture(servo_map, limits, args.seconds), 100.0, spin)
     print(stats.report())
     p50, p99, pmax = stats.jitter()
     verdict = "PASS" if stats.missed == 0 and p99 < 1e-3 else "FAIL"
     print(f"targets: missed deadlines 0 (got {stats.missed}), period jitter p99 < 1 ms "
           f"(got {p99 * 1e3:.3f} ms): {verdict}")
-    base = baseline(min(args.seconds, 10.0), 100.0)
+    base = baseline(min(args.seconds, 10.0), 100.0, spin)
     print(f"machine baseline (a bare sleep-until-deadline loop, {min(args.seconds, 10.0):g} s at 100 Hz, no bus): "
           f"period jitter p50 {base[0] * 1e3:.3f} ms, p99 {base[1] * 1e3:.3f} ms, max {base[2] * 1e3:.3f} ms")
 
@@ -113,14 +115,14 @@ def main(argv: list[str] | None = None) -> int:
     probe = gesture(servo_map, limits, args.probe_seconds)
     for rate in PROBE_RATES:
         try:
-            s = run(servo_map, limits, probe, float(rate))
+            s = run(servo_map, limits, probe, float(rate), spin)
         except BusError as exc:
             print(f"{rate:>5} Hz: fault: {exc}  NOT sustained")
             continue
         p50, p99, pmax = s.jitter()
         ok = sustained(s, rate)
         print(f"{rate:>5} Hz: achieved {s.achieved_rate:8.1f} Hz, missed {s.missed:>5}, jitter p99 "
-              f"{p99 * 1e3:6.3f} ms, failed polls {s.poll_failures:>4}, utilisation {100 * s.utilisation:5.1f}%  "
+              f"{p99 * 1e3:6.3f} ms, failed/skipped polls {s.poll_failures:>4}/{s.polls_skipped:<4}, utilisation {100 * s.utilisation:5.1f}%  "
               f"{'sustained' if ok else 'NOT sustained'}")
         if ok:
             best = float(rate)

@@ -14,7 +14,7 @@ from ..robot import JointLimits
 from . import codec_for
 from .bus import PingResult, ServoBus
 from .codec import read
-from .config import MODELS, PROTOCOLS, ServoMap, ServoSpec, load_servo_map, resolve_robot_toml, servo_joint_limits
+from .config import MODELS, ServoMap, ServoSpec, load_servo_map, resolve_robot_toml, servo_joint_limits
 from .streamer import Streamer, StreamStats, commands
 from .transport import SerialTransport
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import time
 from dataclasses import dataclass, field
 
@@ -175,32 +174,22 @@ class StreamStats:
         ])
 
 
-def try_realtime(priority: int = 20) -> bool:
-    """Ask for SCHED_FIFO at `priority` (children forked later inherit it); False where not permitted."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (AttributeError, OSError) as exc:
-        log.warning("real-time scheduling not available (%s): timing shares the CPU with everything else", exc)
-        return False
-    return True
-
-
-def _sleep_until(deadline: float) -> float:
-    """Sleep, then spin, until `deadline` (perf_counter seconds); returns the wake time."""
+def _sleep_until(deadline: float, spin: float = SPIN) -> float:
+    """Sleep, then spin for the last `spin` seconds, until `deadline` (perf_counter); returns the wake time."""
     while True:
         now = time.perf_counter()
         remaining = deadline - now
         if remaining <= 0:
             return now
-        if remaining > SPIN:
-            time.sleep(remaining - SPIN)
+        if remaining > spin:
+            time.sleep(remaining - spin)
 
 
 class Streamer:
     """Fixed-rate playback on absolute deadlines (t0 + k * period: no drift), with deadline accounting."""
 
     def __init__(self, bus: ServoBus, limits: JointLimits, rate: float = 100.0, poll: bool = True,
-                 poll_timeout: float | None = None, max_misses: int = 3) -> None:
+                 poll_timeout: float | None = None, max_misses: int = 3, spin: float = SPIN) -> None:
         self.bus = bus
         self.map = bus.map
         self.limits = limits
@@ -209,6 +198,7 @@ class Streamer:
         self.poll = poll                       # read one servo per period (round robin): feedback + liveness
         self.poll_timeout = poll_timeout if poll_timeout is not None else SETUP_TIMEOUT
         self.max_misses = max_misses
+        self.spin = spin                       # s before each deadline spent spinning (a whole period: busy-wait)
         reg = self.map.servos[0].model.present_position
         probe = read(self.map.servos[0].id, reg.address, reg.size)
         self.poll_cost = (len(bus.codec.encode(probe)) + bus.codec.reply_size(probe)) * 10.0 / self.map.baud
@@ -267,7 +257,7 @@ class Streamer:
         last_send = None
         while k < len(rows):
             deadline = t0 + k * self.period
-            woke = _sleep_until(deadline)
+            woke = _sleep_until(deadline, self.spin)
             ticks = [int(v) for v in rows[k]]
             self.bus.write_goals(ticks, self.period)
             self.last_sent = ticks
