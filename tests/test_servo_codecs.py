@@ -266,3 +266,10 @@ def test_signed_and_big_endian_packing():
     assert MODELS["RS303MR"].unpack(MODELS["RS303MR"].pack(-1500)) == -1500
     assert MODELS["SCS0009"].pack(0x0102) == b"\x01\x02"
     assert MODELS["XL-320"].pack(0x0102) == b"\x02\x01"
+
+
+def test_futaba_memory_map_flag_reads_a_fixed_block():
+    from retarget.servo.futaba import HEADER, packet
+    codec = codec_for("futaba_rs30x")
+    inst, used = codec.decode(packet(HEADER, 1, 0x09, 0x00, 0x00, 0x00))   # "return No. 42-59"
+    assert inst == read(1, 42, 18) and used == 8

@@ -75,7 +75,8 @@ MODELS: dict[str, ServoModel] = {m.name: m for m in (
     ServoModel("XL430-W250", model_number=1060, max_speed=57 * 2 * math.pi / 60, **_X_SERIES),
     ServoModel("XM430-W350", model_number=1020, max_speed=46 * 2 * math.pi / 60, **_X_SERIES),
     ServoModel("XL330-M288", model_number=1200, max_speed=103 * 2 * math.pi / 60, **_X_SERIES),
-    # Futaba RS303MR: signed 0.1 degree units, -150..150 degrees.
+    # Futaba RS303MR: signed 0.1 degree units, -150..150 degrees. (The model number at address 0 is not in
+    # the sources consulted: 0x3030 is the emulator's placeholder, so a scan of real servos shows the raw value.)
     ServoModel("RS303MR", "futaba_rs30x", 0x3030, 3600, -1500, 1500, Register(0x24, 1), Register(0x1E, 2),
                Register(0x2A, 2), signed=True, max_speed=math.radians(240)),
     # Feetech STS3215: 4096 per turn, little-endian (STS/SMS memory table).

@@ -17,6 +17,8 @@ HEADER, RETURN_HEADER = b"\xfa\xaf", b"\xfd\xdf"
 LONG_ID = 0x00
 FLAG_NONE, FLAG_ACK, FLAG_RETURN_SPECIFIED = 0x00, 0x01, 0x0F
 ACK, NACK = 0x07, 0x08
+# return flags that ask for a fixed block of the memory map: flag -> (first address, length)
+MAP_BLOCKS = {0x03: (0, 30), 0x05: (30, 30), 0x07: (20, 10), 0x09: (42, 18), 0x0B: (30, 12), 0x0D: (60, 68)}
 
 
 def checksum(body: bytes) -> int:
@@ -85,6 +87,8 @@ class FutabaRS30x(Codec):
             return Instruction("ping", sid), used
         if flag == FLAG_RETURN_SPECIFIED and count == 0:
             return Instruction("read", sid, address, length), used
+        if flag in MAP_BLOCKS and count == 0:
+            return Instruction("read", sid, *MAP_BLOCKS[flag]), used
         if count == 1:
             return Instruction("write", sid, address, length, data), used
         return Instruction(f"flag_{flag:#04x}", sid, address, length, data), used
