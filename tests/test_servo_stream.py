@@ -144,7 +144,7 @@ def test_commands_grid_holds_missing_joints_and_ends_on_the_last_sample():
 
 @pytest.mark.parametrize("fault,servo", [("no_reply", None), ("bad_checksum", None), ("vanish", 2),
                                          ("close", None)])
-@pytest.mark.parametrize("protocol", ["dynamixel2", "futaba_rs30x"])
+@pytest.mark.parametrize("protocol", sorted(ROBOTS))
 def test_fault_ends_in_error_and_safe_stop(rig, fault, servo, protocol):
     r = rig(ROBOTS[protocol])
     traj = wave(r.map.joints, seconds=3.0)
@@ -301,3 +301,11 @@ def test_busy_port_is_a_clear_error():
             SerialTransport(virtual.pty.slave_name, 1_000_000)
     finally:
         virtual.close()
+
+
+def test_single_sample_trajectory_ramps_there_and_holds(rig):
+    r = rig(ROBOTS["feetech_sts"])
+    traj = Trajectory(r.map.joints, [0.0], [[0.3, -0.2, 0.5]])
+    stats = r.streamer.run(traj)
+    assert stats.ramp_samples > 0
+    assert r.virtual.goals() == dict(zip(r.map.ids, r.map.to_ticks(np.array([0.3, -0.2, 0.5]))))
