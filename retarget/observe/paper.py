@@ -1,0 +1,334 @@
+"""The paper's key-frame method (Ikeuchi et al.): each part's brief stops, found from its own energy E = Ea - Es.
+
+Each part's track (its segment's end point on the unit sphere of the body frame, or the torso's rotation
+angle) is put on a uniform time grid from the real timestamps (dropped frames and low-confidence frames
+carry no weight), smoothed with a normalised Gaussian, and its speed and acceleration magnitudes are
+normalised to (0, 1). At a brief stop the speed is near 0 while the acceleration is high, so E is
+largest there (the paper's text says "local minimum"; the stops are what it means). Key frames are the
+local maxima of E where the part is nearly still; candidates with no real movement between them are one
+stop. Each stop's hold (arrival to departure) is found from the speed of the movements on either side,
+its state is the hold-averaged direction's cell, and stops of several parts close in time merge to their
+mean frame.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.signal import find_peaks, peak_prominences
+
+from ..errors import InputError
+from ..motion import Motion
+from ..notation import Entry, Score, symbols_from_vectors
+from .directions import part_tracks
+
+log = logging.getLogger(__name__)
+
+ARM_PARTS = ("right_upper_arm", "right_forearm", "left_upper_arm", "left_forearm")
+
+
+@dataclass(frozen=True)
+class Params:
+    """Every parameter of the paper method, with its default (times in seconds)."""
+
+    sigma: float = 0.05          # Gaussian smoothing of each track (s)
+    frame_sigma: float = 0.05    # Gaussian smoothing of the trunk joints that make the body frame (s)
+    hip_sigma: float = 0.3       # Gaussian smoothing of the hips, the torso rotation's reference (s)
+    window: float = 0.2          # a stop's key frame is its largest E within +-window/2 (s)
+    merge: float = 0.07          # key frames of different parts this close merge to their mean frame (s)
+    stop_speed: float = 0.2      # a stop's speed is at most this share of the movements' on both sides
+    min_speed: float = 0.5       # a movement must also reach this speed (rad/s): a still part's noise is no movement
+    min_angle: float = 15.0      # ... and turn the segment (or the torso) by this much (degrees)
+    min_confidence: float = 0.75  # frames of a part below this confidence are ignored (interpolated over)
+    rotation_step: float = 30.0  # torso rotation states are rounded to this step (degrees)
+
+
+@dataclass
+class _Grid:
+    """A uniform time grid at the capture's nominal frame interval, and each frame's slot on it."""
+
+    dt: float
+    n: int
+    slot: np.ndarray
+
+    @classmethod
+    def of(cls, times: np.ndarray) -> "_Grid":
+        """The grid of a capture's (possibly gappy) timestamps."""
+        steps = np.diff(times)
+        dt = float(np.median(steps[steps > 0])) if (steps > 0).any() else 1.0 / 30.0
+        slot = np.rint((times - times[0]) / dt).astype(np.int64)
+        return cls(dt=dt, n=int(slot[-1]) + 1, slot=slot)
+
+
+@dataclass
+class _Stops:
+    """One part's stops: key-frame slot, arrival and departure (fractional slots), hold-averaged state."""
+
+    key: np.ndarray
+    arrive: np.ndarray
+    depart: np.ndarray
+    state: np.ndarray  # [S, d] mean raw track value over each hold
+
+
+def _on_grid(grid: _Grid, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted sums of a track per grid slot ([n, d]) and the weights per slot ([n])."""
+    sums = np.stack([np.bincount(grid.slot, weights=w * x[:, k], minlength=grid.n) for k in range(x.shape[1])],
+                    axis=1)
+    return sums, np.bincount(grid.slot, weights=w, minlength=grid.n)
+
+
+def _smooth(sums: np.ndarray, weights: np.ndarray, sigma_slots: float) -> np.ndarray:
+    """Normalised Gaussian smoothing; slots with less than half the usual data around are linearly interpolated.
+
+    (Normalised convolution alone would fill a long gap with a step, a false stop on either side of it.)
+    """
+    num = gaussian_filter1d(sums, sigma_slots, axis=0, mode="nearest")
+    den = gaussian_filter1d(weights, sigma_slots, mode="nearest")
+    ok = den >= 0.5 * float(np.median(weights[weights > 0]))
+    out = num / np.where(ok, den, 1.0)[:, None]
+    if not ok.all():
+        idx = np.arange(len(den))
+        for k in range(out.shape[1]):
+            out[:, k] = np.interp(idx, idx[ok], out[ok, k])
+    return out
+
+
+def _hold_means(sums: np.ndarray, weights: np.ndarray, first: np.ndarray, last: np.ndarray,
+                smoothed: np.ndarray, key: np.ndarray) -> np.ndarray:
+    """Confidence-weighted mean of the raw track over slots first..last (the smoothed key-frame value if no data)."""
+    csum = np.vstack([np.zeros((1, sums.shape[1])), np.cumsum(sums, axis=0)])
+    cw = np.concatenate([[0.0], np.cumsum(weights)])
+    total = csum[last + 1] - csum[first]
+    wsum = cw[last + 1] - cw[first]
+    ok = wsum > 1e-9
+    return np.where(ok[:, None], total / np.where(ok, wsum, 1.0)[:, None], smoothed[key])
+
+
+def _stop_frames(speed: np.ndarray, energy: np.ndarray, half: int, p: Params) -> tuple[np.ndarray, np.ndarray]:
+    """Stops as (speed-valley slot, key-frame slot); the capture's start is the first stop.
+
+    A stop is a valley of the speed at most stop_speed times the lower of the two movements around it
+    (which must reach min_speed); its key frame is the largest E within +-half slots (E peaks at a brief stop).
+    """
+    # quantised so that a hold with no noise at all is one flat valley rather than rounding-error dips;
+    # padded with the top speed so that holds at the capture's ends are valleys too
+    unit = max(1e-6 * float(speed.max()), 1e-12)
+    level = np.rint(np.concatenate([[speed.max()], speed, [speed.max()]]) / unit)
+    valleys, _ = find_peaks(-level, plateau_size=1)
+    if len(valleys):
+        around = (level[valleys] + peak_prominences(-level, valleys)[0]) * unit  # the lower neighbouring peak
+        valleys = valleys - 1
+        deep = (speed[valleys] <= p.stop_speed * around) & (around >= p.min_speed)
+        valleys = valleys[deep]
+    at = np.concatenate([[0], valleys[valleys > 0]])
+    window = np.clip(at[:, None] + np.arange(-half, half + 1)[None, :], 0, len(speed) - 1)
+    key = window[np.arange(len(at)), np.argmax(energy[window], axis=1)]
+    key[0] = 0
+    return at, key
+
+
+def _progress(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Progress (0 at a, 1 at b) of track samples x[F, d] along a -> b (great circle for d = 3), and validity."""
+    if x.shape[1] == 1:
+        span = (b - a)[:, 0]
+        ok = np.abs(span) > 1e-3
+        return (x - a)[:, 0] / np.where(ok, span, 1.0), ok
+    an = a / np.linalg.norm(a, axis=1, keepdims=True)
+    cos = np.clip(np.sum(an * b, axis=1) / np.linalg.norm(b, axis=1), -1.0, 1.0)
+    omega = np.arccos(cos)
+    ok = omega > 1e-3
+    perp = b / np.linalg.norm(b, axis=1, keepdims=True) - cos[:, None] * an
+    perp /= np.maximum(np.linalg.norm(perp, axis=1, keepdims=True), 1e-12)
+    angle = np.arctan2(np.sum(x * perp, axis=1), np.sum(x * an, axis=1))
+    return angle / np.where(ok, omega, 1.0), ok
+
+
+def _timing(x: np.ndarray, raw: np.ndarray, weights: np.ndarray, speed: np.ndarray, anchors: np.ndarray,
+            at: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Arrival and departure (fractional slots) of each stop, from a bell-shaped fit of each movement.
+
+    Movement j spans the slots between stops j and j + 1; along it the progress p(t) goes from 0 (state j)
+    to 1 (state j + 1). A minimum-jerk progress curve, started from the speed peak (duration 1.875 x
+    amplitude / peak speed), is fitted to the raw samples by weighted least squares: it uses every sample
+    of the movement, so its ends come out to a fraction of a frame. Stops with no movement between them
+    (the same state) keep their valley slot.
+    """
+    arrive, depart = at.astype(float), at.astype(float)
+    depart[-1] = len(x) - 1
+    if len(at) < 2:
+        return arrive, depart
+    begin, finish = at[:-1], at[1:]
+    length = finish - begin + 1
+    seg = np.repeat(np.arange(len(length)), length)
+    starts = np.cumsum(length) - length
+    frames = np.repeat(begin, length) + np.arange(len(seg)) - np.repeat(starts, length)
+    a, b = anchors[:-1][seg], anchors[1:][seg]
+    prog, ok = _progress(raw[frames], a, b)
+    top = np.lexsort((-speed[frames], seg))[starts]              # each movement's fastest slot
+    amplitude = np.radians(_turn_deg(anchors[:-1], anchors[1:]))
+    duration = np.clip(1.875 * amplitude / np.maximum(speed[frames[top]] * dt, 1e-9), 2.0, length)
+    # fit each movement on its own neighbourhood (a long hold adds nothing but work)
+    near = np.abs(frames - frames[top][seg]) <= np.maximum(1.5 * duration, 6.0)[seg]
+    counts = np.bincount(seg[near], minlength=len(length))
+    t0, span = _fit(np.clip(prog[near], -0.5, 1.5), weights[frames[near]], frames[near].astype(float),
+                    np.cumsum(counts) - counts, frames[top] - 0.5 * duration, duration, length.astype(float))
+    good = ok[starts]
+    arrive[1:] = np.where(good, np.clip(t0 + span, begin, finish), at[1:])
+    depart[:-1] = np.where(good, np.clip(t0, begin, finish), at[:-1])
+    return arrive, depart
+
+
+_PAIRS = [(i, k) for i in range(4) for k in range(i, 4)]
+_PAIR_I, _PAIR_K = np.array([i for i, _ in _PAIRS]), np.array([k for _, k in _PAIRS])
+_SYMMETRIC = np.array([[_PAIRS.index((min(i, k), max(i, k))) for k in range(4)] for i in range(4)])  # 4x4 from the 10
+
+
+def _fit(q: np.ndarray, w: np.ndarray, t: np.ndarray, starts: np.ndarray, t0: np.ndarray, span: np.ndarray,
+         length: np.ndarray, iterations: int = 10, damping: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """Fit q ~ a + (b - a) minimum_jerk((t - t0) / span) per segment (all at once, Levenberg-Marquardt).
+
+    Segments are contiguous runs of the samples beginning at `starts`. The levels a, b are fitted too, so
+    that noise in the hold means does not shift the movement; returns (t0, span).
+    """
+    n = len(t0)
+    sizes = np.diff(np.append(starts, len(t)))
+    theta = np.stack([t0, span, np.zeros(n), np.ones(n)], axis=1)
+    for _ in range(iterations):
+        per = np.repeat(theta, sizes, axis=0)
+        u = (t - per[:, 0]) / per[:, 1]
+        uc = np.clip(u, 0.0, 1.0)
+        m = uc ** 3 * (10.0 - 15.0 * uc + 6.0 * uc * uc)
+        amp = per[:, 3] - per[:, 2]
+        r = per[:, 2] + amp * m - q
+        dm = np.where((u > 0.0) & (u < 1.0), 30.0 * uc ** 2 * (1.0 - uc) ** 2, 0.0) * amp / per[:, 1]
+        jac = np.empty((len(t), 4))
+        jac[:, 0], jac[:, 1], jac[:, 2], jac[:, 3] = -dm, -dm * uc, 1.0 - m, m
+        wj = jac * w[:, None]
+        pairs = np.add.reduceat(jac[:, _PAIR_I] * wj[:, _PAIR_K], starts, axis=0)
+        grad = np.add.reduceat(wj * r[:, None], starts, axis=0)
+        h = pairs[:, _SYMMETRIC]
+        h += damping * h * np.eye(4) + 1e-9 * np.eye(4)
+        step = np.linalg.solve(h, grad[:, :, None])[:, :, 0]
+        theta -= step
+        theta[:, 1] = np.clip(theta[:, 1], 1.0, length)
+        if np.abs(step[:, :2]).max(initial=0.0) < 1e-3:
+            break
+    return theta[:, 0], theta[:, 1]
+
+
+def _turn_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle in degrees between consecutive states (directions [S, 3], or rotations [S, 1] in radians)."""
+    if a.shape[1] == 1:
+        return np.degrees(np.abs(b - a)[:, 0])
+    cos = np.sum(a * b, axis=1) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-12)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def _hold_slots(arrive: np.ndarray, depart: np.ndarray, key: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Whole slots of each hold; a hold too brief to hold a slot is its key frame and the slots beside it."""
+    first = np.ceil(arrive - 1e-9).astype(np.int64)
+    last = np.floor(depart + 1e-9).astype(np.int64)
+    empty = first > last
+    return np.where(empty, np.maximum(key - 1, 0), first), np.where(empty, np.minimum(key + 1, n - 1), last)
+
+
+def _stops(sums: np.ndarray, weights: np.ndarray, grid: _Grid, p: Params) -> _Stops:
+    """Find one part's stops and each one's hold and state."""
+    sigma_slots = p.sigma / grid.dt
+    x = _smooth(sums, weights, sigma_slots)
+    vel = np.gradient(x, grid.dt, axis=0)
+    speed = np.linalg.norm(vel, axis=1)
+    accel = np.linalg.norm(np.gradient(vel, grid.dt, axis=0), axis=1)
+    vmax, amax = float(speed.max()), float(accel.max())
+    energy = (accel / amax if amax > 0 else accel) - (speed / vmax if vmax > 0 else speed)
+    at, key = _stop_frames(speed, energy, max(1, int(round(0.5 * p.window / grid.dt))), p)
+    n = grid.n
+    raw = np.where(weights[:, None] > 0, sums / np.where(weights > 0, weights, 1.0)[:, None], x)
+    anchors = _hold_means(sums, weights, np.maximum(at - 1, 0), np.minimum(at + 1, n - 1), x, key)
+    # a stop that has not turned at least min_angle from the one before is the same stop (noise in a hold)
+    keep = np.concatenate([[True], _turn_deg(anchors[:-1], anchors[1:]) >= p.min_angle])
+    at, key, anchors = at[keep], key[keep], anchors[keep]
+    arrive, depart = _timing(x, raw, weights, speed, anchors, at, grid.dt)
+    state = _hold_means(sums, weights, *_hold_slots(arrive, depart, key, n), x, key)
+    return _Stops(key=key, arrive=arrive, depart=depart, state=state)
+
+
+def _entries(stops: _Stops, dt: float, rotation_step: float | None) -> tuple[list[Entry], list[float]]:
+    """Entries of one part, consecutive equal states collapsed; also each entry's arrival (fractional slot)."""
+    if rotation_step is None:
+        states: list = symbols_from_vectors(stops.state)
+    else:
+        states = [float(np.round(np.degrees(r) / rotation_step) * rotation_step) + 0.0 for r in stops.state[:, 0]]
+    entries: list[Entry] = []
+    slots: list[float] = []
+    leave = 0.0
+    for i, state in enumerate(states):
+        if i == 0 or state != states[i - 1]:
+            end = float(stops.arrive[i])
+            kind = {"symbol": state} if rotation_step is None else {"rotation_deg": state}
+            entries.append(Entry(start=min(leave, end) * dt, end=end * dt, **kind))
+            slots.append(end)
+        leave = float(stops.depart[i])
+    return entries, slots
+
+
+def _merge(parts: dict[str, list[Entry]], slots: dict[str, list[float]], dt: float, merge: float) -> None:
+    """Move key frames of different parts that lie within `merge` seconds of each other to their mean."""
+    items = sorted((s, part, i) for part, ss in slots.items() for i, s in enumerate(ss))
+    reach = merge / dt + 1e-9
+    cluster: list[tuple[float, str, int]] = []
+
+    def flush() -> None:
+        if len(cluster) > 1:
+            mean = sum(s for s, _, _ in cluster) / len(cluster)
+            for _, part, i in cluster:
+                e = parts[part][i]
+                e.end = mean * dt
+                e.start = min(e.start, e.end)
+        cluster.clear()
+
+    for item in items:
+        if cluster and (item[0] - cluster[0][0] > reach or any(c[1] == item[1] for c in cluster)):
+            flush()
+        cluster.append(item)
+    flush()
+
+
+def encode(motion: Motion, **params) -> Score:
+    """Encode a capture as a Score with the paper's method; keyword parameters override Params' defaults."""
+    unknown = set(params) - set(Params.__dataclass_fields__)
+    if unknown:
+        raise InputError(f"unknown parameter(s) of the paper method: {', '.join(sorted(unknown))}")
+    p = Params(**params)
+    tracks = part_tracks(motion, p.frame_sigma, p.hip_sigma)
+    if motion.n_frames < 2:
+        raise InputError("capture has fewer than 2 frames", path=motion.source or None)
+    if np.any(np.diff(tracks.times) < 0):
+        raise InputError("timestamps go backwards", path=motion.source or None)
+    grid = _Grid.of(tracks.times)
+    named = {part: d for part, d in tracks.directions.items()}
+    if tracks.rotation_deg is not None:
+        named["torso"] = np.radians(tracks.rotation_deg)[:, None]
+    parts: dict[str, list[Entry]] = {}
+    slots: dict[str, list[float]] = {}
+    for part, track in named.items():
+        c = tracks.confidence[part]
+        w = np.where(c >= p.min_confidence, c, 0.0)
+        if not w.any():
+            log.info("%s: no frame reaches confidence %g; using the inferred ones", part, p.min_confidence)
+            w = c
+        if not w.any():
+            log.warning("%s: never tracked, left out of the score", part)
+            continue
+        sums, weights = _on_grid(grid, track, w)
+        stops = _stops(sums, weights, grid, p)
+        parts[part], slots[part] = _entries(stops, grid.dt, p.rotation_step if part == "torso" else None)
+    if not any(part in parts for part in ARM_PARTS):
+        raise InputError("the arms are never tracked", path=motion.source or None)
+    _merge(parts, slots, grid.dt, p.merge)
+    meta = {"source": motion.source, "fps": round(1.0 / grid.dt, 3), "method": "paper",
+            "params": {k: getattr(p, k) for k in Params.__dataclass_fields__}}
+    return Score(parts=parts, meta=meta)

@@ -1,0 +1,270 @@
+"""A simulated performer: a human-proportioned skeleton performs a Score as a Kinect v2 capture (ground truth).
+
+Each segment moves between its cells with a minimum-jerk (bell-shaped speed) profile and holds at each
+state; the capture gets Gaussian noise, dropped frames and inferred joints with extra jitter, in Kinect
+camera coordinates (y up, the performer facing the camera along -z, right shoulder at +x, ~2.5 m away).
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+
+import numpy as np
+
+from .motion import KINECT_JOINTS, Motion
+from .notation import PARTS, Direction, Entry, Level, Score, Symbol, angle_deg
+
+# Segment lengths (m) and the rest of the skeleton in the chest frame (x forward, y left, z up; origin
+# midway between the shoulders), after the proportions of the LabanotationSuite captures.
+LENGTHS = {"upper_arm": 0.28, "forearm": 0.25, "hand_tip": 0.17, "hand": 0.08, "head": 0.15}
+SHOULDER_HALF_WIDTH = 0.18
+_UPPER = {"spine_shoulder": (0.0, 0.0, 0.035), "neck": (0.0, 0.0, 0.11)}
+_LOWER = {
+    "spine_mid": (0.0, 0.0, -0.19), "spine_base": (0.0, 0.0, -0.50),
+    "hip_left": (0.0, 0.08, -0.49), "knee_left": (0.02, 0.09, -0.83), "ankle_left": (0.0, 0.09, -1.17),
+    "foot_left": (0.10, 0.09, -1.24),
+    "hip_right": (0.0, -0.08, -0.49), "knee_right": (0.02, -0.09, -0.83), "ankle_right": (0.0, -0.09, -1.17),
+    "foot_right": (0.10, -0.09, -1.24),
+}
+# chest frame -> Kinect camera: forward = -z, left = -x, up = +y; mid-shoulders 2.5 m in front of the camera
+CAMERA_FROM_BODY = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+CAMERA_OFFSET = np.array([0.0, 0.15, 2.5])
+# Joints Kinect typically loses first: these get the inferred episodes.
+DISTAL = ("wrist_left", "hand_left", "hand_tip_left", "thumb_left", "wrist_right", "hand_right",
+          "hand_tip_right", "thumb_right", "ankle_left", "foot_left", "ankle_right", "foot_right")
+REST = {"right_upper_arm": Symbol("place", "low"), "right_forearm": Symbol("place", "low"),
+        "right_hand": Symbol("place", "low"), "left_upper_arm": Symbol("place", "low"),
+        "left_forearm": Symbol("place", "low"), "left_hand": Symbol("place", "low"),
+        "head": Symbol("place", "high")}
+
+
+def minimum_jerk(s: np.ndarray) -> np.ndarray:
+    """Minimum-jerk progress 10s^3 - 15s^4 + 6s^5 of normalised time s in [0, 1] (bell-shaped speed)."""
+    s = np.clip(s, 0.0, 1.0)
+    return s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+def _slerp(a: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Great-circle interpolation between unit vectors a[T,3] and b[T,3] at fractions u[T]."""
+    cos = np.clip(np.sum(a * b, axis=1), -1.0, 1.0)
+    omega = np.arccos(cos)
+    sin = np.sin(omega)
+    small = sin < 1e-6
+    safe = np.where(small, 1.0, sin)
+    wa = np.where(small, 1.0 - u, np.sin((1.0 - u) * omega) / safe)
+    wb = np.where(small, u, np.sin(u * omega) / safe)
+    out = wa[:, None] * a + wb[:, None] * b
+    return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+
+def _timeline(entries: list[Entry], times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each time: index of the state left, index of the state approached, and min-jerk progress."""
+    starts = np.array([e.start for e in entries[1:]])
+    ends = np.array([e.end for e in entries[1:]])
+    k = np.searchsorted(starts, times, side="right")  # movements begun so far
+    if len(starts) == 0:
+        zero = np.zeros(len(times), dtype=int)
+        return zero, zero, np.ones(len(times))
+    m = np.clip(k - 1, 0, None)
+    span = np.maximum(ends[m] - starts[m], 1e-9)
+    u = np.where(k == 0, 1.0, minimum_jerk((times - starts[m]) / span))
+    return np.where(k == 0, 0, m), np.where(k == 0, 0, m + 1), u
+
+
+def _direction_track(entries: list[Entry], default: Symbol, times: np.ndarray) -> np.ndarray:
+    """[T, 3] chest-frame direction of one segment performing its column."""
+    if not entries:
+        return np.tile(default.vector(), (len(times), 1))
+    vectors = np.array([e.symbol.vector() for e in entries])
+    a, b, u = _timeline(entries, times)
+    return _slerp(vectors[a], vectors[b], u)
+
+
+def _rotation_track(entries: list[Entry], times: np.ndarray) -> np.ndarray:
+    """[T] torso rotation in radians performing the torso column."""
+    if not entries:
+        return np.zeros(len(times))
+    values = np.radians([e.rotation_deg for e in entries])
+    a, b, u = _timeline(entries, times)
+    return values[a] + u * (values[b] - values[a])
+
+
+def pose(score: Score, times: np.ndarray) -> dict[str, np.ndarray]:
+    """Noise-free joint positions [T, 3] in the chest frame of the skeleton performing the score."""
+    T = len(times)
+    d = {part: _direction_track(score.parts.get(part, []), REST[part], times) for part in REST}
+    joints: dict[str, np.ndarray] = {}
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        shoulder = np.tile([0.0, sign * SHOULDER_HALF_WIDTH, 0.0], (T, 1))
+        elbow = shoulder + LENGTHS["upper_arm"] * d[f"{side}_upper_arm"]
+        wrist = elbow + LENGTHS["forearm"] * d[f"{side}_forearm"]
+        hand_dir = d[f"{side}_hand"]
+        side_dir = np.cross(hand_dir, d[f"{side}_forearm"] + np.array([0.0, 0.0, 1e-3]))
+        side_dir /= np.maximum(np.linalg.norm(side_dir, axis=1, keepdims=True), 1e-9)
+        joints.update({f"shoulder_{side}": shoulder, f"elbow_{side}": elbow, f"wrist_{side}": wrist,
+                       f"hand_{side}": wrist + LENGTHS["hand"] * hand_dir,
+                       f"hand_tip_{side}": wrist + LENGTHS["hand_tip"] * hand_dir,
+                       f"thumb_{side}": wrist + 0.05 * hand_dir + 0.03 * sign * side_dir})
+    for name, p in _UPPER.items():
+        joints[name] = np.tile(p, (T, 1))
+    joints["head"] = joints["neck"] + LENGTHS["head"] * d["head"]
+    # the torso turn rotates the upper body about the spine against the hips (+ = to the left)
+    r = _rotation_track(score.parts.get("torso", []), times)
+    c, s = np.cos(r), np.sin(r)
+    for name, p in joints.items():
+        joints[name] = np.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1], p[:, 2]], axis=1)
+    for name, p in _LOWER.items():
+        joints[name] = np.tile(p, (T, 1))
+    return joints
+
+
+def synthesize(score: Score, fps: float = 30.0, noise_mm: float = 5.0, drop: float = 0.02,
+               inferred: float = 0.01, inferred_noise_mm: float | None = None, tail: float = 0.5,
+               seed: int | None = 0) -> Motion:
+    """A Kinect v2 capture of the skeleton performing `score`, with noise, dropped and inferred frames."""
+    rng = np.random.default_rng(seed)
+    n = int(np.floor((score.duration + tail) * fps)) + 1
+    times = np.arange(n) / fps
+    joints = pose(score, times)
+    body = np.stack([joints[j] for j in KINECT_JOINTS], axis=1)            # [T, 25, 3]
+    sway = 0.01 * np.sin(2 * np.pi * 0.2 * times + rng.uniform(0, 2 * np.pi))[:, None, None]
+    cam = body @ CAMERA_FROM_BODY.T + CAMERA_OFFSET + sway * np.array([1.0, 0.0, 0.3])
+    cam += rng.normal(0.0, noise_mm * 1e-3, cam.shape)
+    confidence = np.ones((n, len(KINECT_JOINTS)))
+    jitter_m = (3.0 * noise_mm if inferred_noise_mm is None else inferred_noise_mm) * 1e-3
+    for name in DISTAL:
+        j = KINECT_JOINTS.index(name)
+        begins = np.flatnonzero(rng.random(n) < inferred)
+        lengths = rng.integers(3, 9, len(begins))
+        mask = np.zeros(n + 9, dtype=bool)
+        for b, length in zip(begins, lengths):
+            mask[b:b + length] = True
+        mask = mask[:n]
+        confidence[mask, j] = 0.5
+        cam[mask, j] += rng.normal(0.0, jitter_m, (int(mask.sum()), 3))
+    keep = rng.random(n) >= drop
+    keep[[0, -1]] = True
+    ticks = rng.integers(10**10, 10**11) + np.rint(times * 1e7).astype(np.int64) \
+        + rng.integers(-2000, 2001, n)
+    return Motion(positions=cam[keep], times=(ticks[keep] - ticks[keep][0]) / 1e7, joints=list(KINECT_JOINTS),
+                  confidence=confidence[keep], up_axis="y", source="synth",
+                  meta={"ticks": ticks[keep], "score_duration": score.duration})
+
+
+# --- random scores for tests and benchmarks ---
+
+_CELLS = [Symbol(Direction.PLACE, Level.HIGH), Symbol(Direction.PLACE, Level.LOW)] + [
+    Symbol(d, lv) for d in Direction if d is not Direction.PLACE for lv in Level]
+_HEAD_CELLS = [Symbol("place", "high")] + [Symbol(d, "high") for d in
+                                           ("forward", "left_forward", "right_forward", "left", "right")]
+_ROTATIONS = (-30.0, 0.0, 30.0)
+_VECTOR = {c: c.vector() for c in _CELLS}
+# cells each cell can move to in one movement: distinct and at most 120 degrees away (no near-reversal)
+_NEXT = {c: [d for d in _CELLS if d != c and angle_deg(_VECTOR[c], _VECTOR[d]) <= 120.0] for c in _CELLS}
+_TORSO_BOX = (np.array([-0.16, -0.20, -0.58]), np.array([0.16, 0.20, 0.08]))
+
+
+def _arm_ok(ua: np.ndarray, fa: np.ndarray, hand: np.ndarray | None, sign: float) -> bool:
+    """Whether one arm's three directions make a pose a person can hold without passing through the torso."""
+    for v in (ua, fa):
+        if sign * v[1] < -0.72 or (v[0] < -0.3 and v[2] > -0.5):  # not far across the body, behind only low
+            return False
+    if angle_deg(ua, fa) > 135.0 or (hand is not None and angle_deg(fa, hand) > 50.0):
+        return False
+    shoulder = np.array([0.0, sign * SHOULDER_HALF_WIDTH, 0.0])
+    elbow = shoulder + LENGTHS["upper_arm"] * ua
+    points = [elbow + LENGTHS["forearm"] * fa * f for f in (0.5, 1.0)]
+    if hand is not None:
+        points.append(points[-1] + LENGTHS["hand_tip"] * hand)
+    lo, hi = _TORSO_BOX
+    return not any(np.all((p > lo) & (p < hi)) for p in points)
+
+
+def _pose_ok(state: dict) -> bool:
+    """Whether a whole set of part states is human-plausible."""
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        hand = state.get(f"{side}_hand")
+        if not _arm_ok(_VECTOR[state[f"{side}_upper_arm"]], _VECTOR[state[f"{side}_forearm"]],
+                       None if hand is None else _VECTOR[hand], sign):
+            return False
+    return True
+
+
+def random_score(rng: np.random.Generator, beats: int = 8, parts: tuple[str, ...] = PARTS,
+                 move_probability: float = 0.5, move_time: tuple[float, float] = (0.45, 0.9),
+                 hold_time: tuple[float, float] = (0.15, 0.4)) -> Score:
+    """A random human-plausible score: at each beat some parts move to a new, distinct, reachable cell."""
+    def choices(part: str) -> list:
+        if part == "torso":
+            return list(_ROTATIONS)
+        return _HEAD_CELLS if part == "head" else _CELLS
+
+    def moves(part: str, old) -> list:
+        if part == "torso":
+            return [r for r in _ROTATIONS if r != old]
+        return [c for c in _NEXT[old] if part != "head" or c in _HEAD_CELLS]
+
+    state: dict = {}
+    while True:
+        state = {p: choices(p)[rng.integers(len(choices(p)))] for p in parts}
+        if all(p in state for p in ("left_upper_arm", "left_forearm", "right_upper_arm", "right_forearm")) \
+                and not _pose_ok(state):
+            continue
+        break
+    columns = {p: [Entry(0.0, 0.0, rotation_deg=state[p]) if p == "torso" else Entry(0.0, 0.0, symbol=state[p])]
+               for p in parts}
+    t = 0.0
+    for _ in range(beats):
+        moving = [p for p in parts if rng.random() < move_probability] or [parts[rng.integers(len(parts))]]
+        t_next = t
+        for _attempt in range(50):
+            new = dict(state)
+            for p in moving:
+                opts = moves(p, state[p])
+                new[p] = opts[rng.integers(len(opts))]
+            if "left_upper_arm" not in new or _pose_ok(new):
+                break
+        else:
+            continue
+        for p in moving:
+            start = t + rng.uniform(0.0, 0.12)
+            end = start + rng.uniform(*move_time)
+            entry = Entry(start, end, rotation_deg=new[p]) if p == "torso" else Entry(start, end, symbol=new[p])
+            columns[p].append(entry)
+            t_next = max(t_next, end)
+        state = new
+        t = t_next + rng.uniform(*hold_time)
+    return Score(parts=columns, meta={"source": "random_score"})
+
+
+# --- agreement between a score and its re-encoding ---
+
+@dataclass
+class Agreement:
+    """How well an encoded score gives back a true one: matched states and key-frame time errors."""
+
+    states: int           # states in the truth
+    observed: int         # states in the encoding
+    matched: int          # states matched in order (longest common subsequence per part)
+    time_errors: np.ndarray  # |end_observed - end_true| (s) of the matched states
+
+    @property
+    def fraction(self) -> float:
+        """Matched states over the larger of true and observed counts (extra states count against it)."""
+        return self.matched / max(self.states, self.observed, 1)
+
+
+def agreement(truth: Score, observed: Score, parts: tuple[str, ...] | None = None) -> Agreement:
+    """Compare per part the sequence of states (and the times they are reached) of two scores."""
+    states = seen = matched = 0
+    errors: list[float] = []
+    for part in parts or tuple(truth.parts):
+        a, b = truth.parts.get(part, []), observed.parts.get(part, [])
+        sa, sb = truth.states(part), observed.states(part)
+        states, seen = states + len(sa), seen + len(sb)
+        for block in difflib.SequenceMatcher(None, sa, sb, autojunk=False).get_matching_blocks():
+            for k in range(block.size):
+                errors.append(abs(a[block.a + k].end - b[block.b + k].end))
+            matched += block.size
+    return Agreement(states=states, observed=seen, matched=matched, time_errors=np.array(errors))
