@@ -65,6 +65,20 @@ def test_written_file_is_byte_identical(shared_data, name, method):
     assert score_to_text(le.encode(_capture(shared_data, name), method), "labaneditor") == text
 
 
+def test_cli_encode_matches_reference(shared_data, tmp_path, capsys):
+    from retarget.cli import main
+
+    for name in CAPTURES:
+        csv = shared_data / "labanotationsuite" / "kinect" / f"{name}.csv"
+        for method in METHODS:
+            out = tmp_path / f"{name}.{method}.json"
+            assert main(["encode", str(csv), "--method", method, "--format", "labaneditor", "-o", str(out)]) == 0
+            assert out.read_text() == _reference(shared_data, name, method)[0]
+    capsys.readouterr()
+    assert main(["encode", str(csv), "--method", "parallel", "--format", "labaneditor"]) == 0
+    assert capsys.readouterr().out == _reference(shared_data, CAPTURES[-1], "parallel")[0]
+
+
 def test_loader_times_and_gap_filling(shared_data):
     motion = _capture(shared_data, "Ges01_wavehand")
     frames = le.load_frames(motion)
