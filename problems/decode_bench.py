@@ -54,6 +54,8 @@ class Tally:
     collisions: int = 0
     poses: int = 0
     seconds: float = 0.0
+    library_poses: int = 0
+    library_seconds: float = 0.0
 
     def add_pose(self, robot: RobotModel, q: np.ndarray, report: dict, collider: SelfCollision | None) -> None:
         """Count one key pose: per-part errors, limits, collisions."""
@@ -219,34 +221,40 @@ class PlacoSolver:
         return self.get_q()
 
 
-def run(robot: RobotModel, method, collider: SelfCollision | None, library, pairs_by_side,
-        reach_by_side) -> Tally:
-    """Decode every library gesture (warm-started) and every cell pair (from rest) with one method."""
-    tally = Tally()
+def run(robot: RobotModel, methods: dict, collider: SelfCollision | None, library, pairs_by_side,
+        reach_by_side) -> dict[str, Tally]:
+    """Decode every library gesture (warm-started) and every cell pair (from rest) with each method, the methods
+    interleaved pose by pose so that machine load falls on all of them alike."""
+    tallies = {name: Tally() for name in methods}
     for gesture in library:
-        q = robot.rest.copy()
+        qs = {name: robot.rest.copy() for name in methods}
         for targets, own, yaw in gesture:
-            t0 = time.perf_counter()
-            q = method(targets, q, yaw, own)
-            tally.seconds += time.perf_counter() - t0
-            tally.add_pose(robot, q, pose_report(robot, q, own), collider)
+            for name, method in methods.items():
+                t0 = time.perf_counter()
+                qs[name] = method(targets, qs[name], yaw, own)
+                tallies[name].seconds += time.perf_counter() - t0
+                tallies[name].add_pose(robot, qs[name], pose_report(robot, qs[name], own), collider)
+    for tally in tallies.values():
+        tally.library_poses, tally.library_seconds = tally.poses, tally.seconds
     for side, pairs in pairs_by_side.items():
         for targets, own, yaw in pairs:
-            t0 = time.perf_counter()
-            q = method(targets, robot.rest.copy(), yaw, own)
-            tally.seconds += time.perf_counter() - t0
-            report = pose_report(robot, q, own)
-            tally.poses += 1
-            lim = robot.limits
-            tally.violations += int(np.sum((q < lim.lower - 1e-9) | (q > lim.upper + 1e-9)))
-            if collider is not None:
-                tally.collisions += int(collider.min_distance(robot.full_q(q)) < 0.0)
             key = tuple(symbol_id(own[f"{side}_{p}"]) for p in ARM_PARTS)
-            tally.pair_reachable.append(key in reach_by_side[side])
-            tally.pair_same.append(all(report[f"{side}_{p}"]["achieved"] == report[f"{side}_{p}"]["target"]
-                                       for p in ARM_PARTS))
-            tally.pair_errors += [report[f"{side}_{p}"]["error_deg"] for p in ARM_PARTS]
-    return tally
+            for name, method in methods.items():
+                tally = tallies[name]
+                t0 = time.perf_counter()
+                q = method(targets, robot.rest.copy(), yaw, own)
+                tally.seconds += time.perf_counter() - t0
+                report = pose_report(robot, q, own)
+                tally.poses += 1
+                lim = robot.limits
+                tally.violations += int(np.sum((q < lim.lower - 1e-9) | (q > lim.upper + 1e-9)))
+                if collider is not None:
+                    tally.collisions += int(collider.min_distance(robot.full_q(q)) < 0.0)
+                tally.pair_reachable.append(key in reach_by_side[side])
+                tally.pair_same.append(all(report[f"{side}_{p}"]["achieved"] == report[f"{side}_{p}"]["target"]
+                                           for p in ARM_PARTS))
+                tally.pair_errors += [report[f"{side}_{p}"]["error_deg"] for p in ARM_PARTS]
+    return tallies
 
 
 def summary(name: str, method: str, t: Tally) -> list[str]:
@@ -268,7 +276,9 @@ def summary(name: str, method: str, t: Tally) -> list[str]:
                      f" (missed reachable: {int((reach & ~same).sum())}); pair error median {np.median(pe):.2f}"
                      f" p95 {np.percentile(pe, 95):.2f} deg")
     lines.append(f"{'':<18} limit violations {t.violations}, colliding poses {t.collisions}, "
-                 f"{1000 * t.seconds / max(t.poses, 1):.2f} ms per key pose ({t.poses} poses)")
+                 f"{1000 * t.seconds / max(t.poses, 1):.2f} ms per key pose ({t.poses} poses; library "
+                 f"{1000 * t.library_seconds / max(t.library_poses, 1):.2f} ms, cell pairs "
+                 f"{1000 * (t.seconds - t.library_seconds) / max(t.poses - t.library_poses, 1):.2f} ms)")
     return lines
 
 
@@ -300,13 +310,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name}: {robot.dof} DOF, parts {', '.join(robot.parts)}, solver {decoder.solver}, "
               f"{len(collider.pairs) if collider else 0} collision pairs; reachable pairs "
               f"{', '.join(f'{s} {len(reach[s])}/676' for s in sides)} ({args.samples} samples/arm, {t_reach:.0f} s)")
-        tally = run(robot, lambda tg, q, y, own: decoder.solve(tg, q, y, cells=own).q, collider, library, pairs, reach)
-        for line in summary(name, "qp", tally):
-            print(line)
+        methods = {"qp": lambda tg, q, y, own: decoder.solve(tg, q, y, cells=own).q}
         if name in placo_on:
             baseline = PlacoSolver(robot, decoder.yaw_sign)
-            tally = run(robot, lambda tg, q, y, own: baseline.solve(tg, q, y), collider, library, pairs, reach)
-            for line in summary(name, "placo", tally):
+            methods["placo"] = lambda tg, q, y, own: baseline.solve(tg, q, y)
+        for method, tally in run(robot, methods, collider, library, pairs, reach).items():
+            for line in summary(name, method, tally):
                 print(line)
     return 0
 

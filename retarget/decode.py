@@ -106,7 +106,7 @@ class Decoder:
     """Gauss-Newton on the direction tasks of DESIGN.md, one bounded QP per step, trust-region step rule."""
 
     def __init__(self, robot: RobotModel, *, solver: str | None = None, rest_weight: float = 1e-3,
-                 damping: float = 1e-8, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 1e-10,
+                 damping: float = 1e-4, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 3e-6,
                  rtol: float = 1e-6, stall: float = 1e-4,
                  trust_radius: float = 0.6, collision: bool = True, margin: float = 0.01,
                  activation: float = 0.04, seed_samples: int = 6000, seeds_per_cell: int = 2) -> None:
@@ -232,11 +232,20 @@ class Decoder:
         each segment inside its cell); the warm start's solution stays wherever no such start does better.
         """
         q0 = np.clip(np.asarray(q0, dtype=float), self.lower, self.upper)
-        sol = self._gauss_newton(targets, q0, yaw, collide=self.collision is not None)
+        sol = self._solve_from(targets, q0, yaw)
         if not cells:
             return sol
         for side in self._missed_sides(sol.q, cells):
             sol = self._reseed(side, sol, targets, yaw, cells)
+        return sol
+
+    def _solve_from(self, targets: dict[str, np.ndarray], start: np.ndarray, yaw: float | None,
+                    keep: dict[str, Symbol] | None = None) -> Solution:
+        """Solve without collision rows; where that pose collides, solve again from the start with the rows."""
+        sol = self._gauss_newton(targets, start, yaw, collide=False, keep=keep)
+        col = self.collision
+        if col is not None and col.min_distance(self.robot.full_q(sol.q)) < 0.0:
+            sol = self._gauss_newton(targets, start, yaw, collide=True, keep=keep)
         return sol
 
     def _missed_sides(self, q: np.ndarray, cells: dict[str, Symbol]) -> list[str]:
@@ -262,7 +271,11 @@ class Decoder:
         table = self._seeds(side)
         qs, vecs = self._samples[side]
         goal = np.array([cells[p].vector() for p in parts])
-        nearest = [qs[i] for i in np.argsort(-np.einsum("nkj,kj->n", vecs, goal))[:self.seeds_per_cell]]
+        # samples nearer the targets than the solution itself (Gauss-Newton stopped in a local minimum)
+        dirs = self.robot.segment_directions(sol.q)
+        current = sum(2.0 - 2.0 * float(dirs[p] @ g) for p, g in zip(parts, goal))
+        cost = 2.0 * len(parts) - 2.0 * np.einsum("nkj,kj->n", vecs, goal)
+        nearest = [qs[i] for i in np.argsort(cost)[:self.seeds_per_cell] if cost[i] < current - 1e-3]
         starts = [(q, True) for q in table.get(key, [])] + [(q, False) for q in nearest]
         best = sol
         for seed, in_cells in starts:
@@ -271,7 +284,7 @@ class Decoder:
             if col is not None and col.min_distance(self.robot.full_q(start)) < 0.0:
                 continue
             for keep in ((None, {p: cells[p] for p in parts}) if in_cells else (None,)):
-                trial = self._gauss_newton(targets, start, yaw, collide=col is not None, keep=keep)
+                trial = self._solve_from(targets, start, yaw, keep=keep)
                 if side not in self._missed_sides(trial.q, cells):
                     return trial
                 if trial.cost < best.cost - 1e-6:
@@ -309,8 +322,9 @@ class Decoder:
 
     def _gauss_newton(self, targets: dict[str, np.ndarray], q: np.ndarray, yaw: float | None,
                       collide: bool, keep: dict[str, Symbol] | None = None) -> Solution:
-        """Trust-region Gauss-Newton from q; with collide, linearised distance rows at every iterate; with keep,
-        linearised rows holding each named part's segment inside its cell."""
+        """Gauss-Newton from q: each step a bounded QP inside a trust radius, then backtracking until the actual
+        decrease matches the model's (the radius follows the accepted step). With collide, linearised distance rows
+        at every iterate (steps into collision are refused); with keep, rows holding each named part in its cell."""
         n = len(q)
         col = self.collision if collide else None
         res, jac = self._evaluate(q, targets, yaw)
@@ -343,29 +357,41 @@ class Decoder:
             if pred <= self.tol + self.rtol * f or step < 1e-10:
                 converged = True
                 break
-            q_new = np.clip(q + dq, self.lower, self.upper)
-            res_new, jac_new = self._evaluate(q_new, targets, yaw)
-            f_new = self._cost(q_new, res_new)
-            rho = (f - f_new) / pred
+            # backtrack along the step (cheap: kinematics only) until the actual decrease matches the model's
+            jdq = jac @ dq
+            alpha, accepted = 1.0, False
+            while alpha * step > 1e-9:
+                q_new = np.clip(q + alpha * dq, self.lower, self.upper)
+                res_new, _ = self._evaluate(q_new, targets, yaw, jacobian=False)
+                f_new = self._cost(q_new, res_new)
+                lin = res + alpha * jdq
+                e_new = q + alpha * dq - self.robot.rest
+                rho = (f - f_new) / max(f - float(lin @ lin + mu * (self.W * e_new) @ e_new), 1e-300)
+                if rho > 1e-4 and col is not None:
+                    if col.min_distance(self.robot.full_q(q_new)) < min(0.0, dmin) - 1e-6:
+                        rho = -1.0  # the step went into (or deeper into) a collision
+                log.debug("iteration %d: cost %.3e, predicted %.3e, ratio %.3f, step %.3e, radius %.3e",
+                          it, f, pred, rho, alpha * step, radius)
+                if rho > 1e-4:
+                    accepted = True
+                    break
+                alpha *= 0.3
+            if not accepted:
+                converged = True
+                break
+            stalled = stalled + 1 if f - f_new < self.stall * f else 0
+            q = q_new
+            res, jac = self._evaluate(q, targets, yaw)
+            f = self._cost(q, res)
             if col is not None or keep:
-                G_new, h_new, dmin_new = self._rows(q_new, targets, res_new, jac_new, col, keep)
-                if dmin_new < min(0.0, dmin) - 1e-6:  # the step went into (or deeper into) a collision: reject it
-                    rho = -1.0
-            if rho > 1e-4:
-                stalled = stalled + 1 if f - f_new < self.stall * f else 0
-                q, res, jac, f = q_new, res_new, jac_new, f_new
-                if col is not None or keep:
-                    G, h, dmin = G_new, h_new, dmin_new
-                if stalled >= 3:  # large-residual tail: Gauss-Newton creeps; the pose no longer changes its cells
-                    converged = True
-                    break
-                if rho > 0.75 and step > 0.9 * radius:
-                    radius = min(2.0 * radius, np.pi)
-            if rho < 0.25:
-                radius = 0.25 * step
-                if radius < 1e-9:
-                    converged = True
-                    break
+                G, h, dmin = self._rows(q, targets, res, jac, col, keep)
+            if stalled >= 3:  # large-residual tail: Gauss-Newton creeps; the pose no longer changes its cells
+                converged = True
+                break
+            if alpha == 1.0 and rho > 0.75 and step > 0.9 * radius:
+                radius = min(2.0 * radius, np.pi)
+            elif alpha < 1.0 or rho < 0.25:
+                radius = max(alpha * step, 1e-3)
         return Solution(q=q, cost=f, iterations=it, converged=converged)
 
     def _rows(self, q, targets, res, jac, col, keep) -> tuple[np.ndarray | None, np.ndarray | None, float]:

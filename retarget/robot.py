@@ -1,4 +1,13 @@
-"""RobotModel: a Pinocchio model from a URDF, the body-part mapping and the joint limits, from robots/*.toml."""
+"""RobotModel: a Pinocchio model from a URDF, the body-part mapping and the joint limits, from robots/*.toml.
+
+Besides the keys of the common schema (urdf, body_frame, forward, left, joints, [rest], [defaults], [limits.*],
+[parts.*], [servo]) a robot TOML may say:
+- `torso_yaw = "<joint>"`: the joint that performs the score's torso rotation (+ = turn left); it must be in
+  `joints`. Without it the torso column is skipped (logged once).
+- `[frames.<name>]` with `parent = "<frame>"` and `xyz = [x, y, z]` (metres, in the parent frame): an extra frame
+  for a part's segment where the URDF has none (e.g. a point above the head for the head's neck -> head segment).
+`joints` may be left out: the decoder then moves every one-DOF joint that moves a part relative to the chest.
+"""
 
 from __future__ import annotations
 
