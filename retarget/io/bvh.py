@@ -683,8 +683,9 @@ def find_joints(skeleton: Skeleton, mapping: dict[str, str] | None = None,
     if missing:
         rig = [n for n, e in zip(skeleton.names, skeleton.end_site) if not e]
         raise InputError(f"could not find the joints {', '.join(missing)} in this rig (its joints: {', '.join(rig)}); "
-                         f"give an explicit mapping (rig joint name -> canonical joint), e.g. "
-                         f"mapping={{'<rig joint>': '{missing[0]}', ...}}", path=path)
+                         f"give an explicit mapping of rig joint name -> canonical joint (mapping= in Python, "
+                         f"a --joint-map JSON file to retarget encode), e.g. {{\"<rig joint>\": \"{missing[0]}\"}}",
+                         path=path)
     return found
 
 
