@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import logging
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import coal
@@ -106,7 +107,7 @@ class Decoder:
     """Gauss-Newton on the direction tasks of DESIGN.md, one bounded QP per step, trust-region step rule."""
 
     def __init__(self, robot: RobotModel, *, solver: str | None = None, rest_weight: float = 1e-3,
-                 damping: float = 1e-4, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 3e-6,
+                 damping: float = 1e-4, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 2e-5,
                  rtol: float = 1e-6, stall: float = 1e-4,
                  trust_radius: float = 0.6, collision: bool = True, margin: float = 0.01,
                  activation: float = 0.04, seed_samples: int = 6000, seeds_per_cell: int = 2) -> None:
@@ -176,11 +177,23 @@ class Decoder:
         joints = [m.getJointId(j) for j in r.joint_names]
         self.mask = np.array([[j in set(m.supports[m.frames[f].parentJoint]) for j in joints] for f in frames], float)
 
-    def _evaluate(self, q: np.ndarray, targets: dict[str, np.ndarray], yaw: float | None,
+    def _task(self, targets: dict[str, np.ndarray]) -> tuple:
+        """Index arrays of one solve's targets: part names, frames used, segment ends into them, target matrix."""
+        parts = list(targets)
+        ends = [self.slot[f] for p in parts for f in self.robot.part_frames[p]]
+        used = sorted(set(ends))
+        where = {slot: i for i, slot in enumerate(used)}
+        ia = np.array([where[e] for e in ends[0::2]], dtype=int)
+        ib = np.array([where[e] for e in ends[1::2]], dtype=int)
+        T = np.array([targets[p] for p in parts]).reshape(len(parts), 3)
+        return parts, [int(self.frames[u]) for u in used], np.array(used, dtype=int), ia, ib, T
+
+    def _evaluate(self, q: np.ndarray, targets: dict[str, np.ndarray] | tuple, yaw: float | None,
                   jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """Stacked residual and its Jacobian over joint_names at q (torso row weighted)."""
         r = self.robot
         m, d = r.model, r.data
+        parts, frames, used, ia, ib, T = targets if isinstance(targets, tuple) else self._task(targets)
         full = r.full_q(q)
         if jacobian:
             pin.computeJointJacobians(m, d, full)
@@ -188,29 +201,27 @@ class Decoder:
         else:
             pin.framesForwardKinematics(m, d, full)
         rb = d.oMf[r.body_frame].rotation @ r.body_axes
-        parts = list(targets)
-        res = np.zeros(3 * len(parts) + (1 if yaw is not None and self.yaw_index is not None else 0))
+        k = 3 * len(parts)
+        res = np.zeros(k + (1 if yaw is not None and self.yaw_index is not None else 0))
         jac = np.zeros((len(res), r.dof)) if jacobian else None
         if parts:
-            pos = np.array([d.oMf[int(f)].translation for f in self.frames])
-            ia = np.array([self.slot[r.part_frames[p][0]] for p in parts])
-            ib = np.array([self.slot[r.part_frames[p][1]] for p in parts])
+            pos = np.array([d.oMf[f].translation for f in frames])
             seg = pos[ib] - pos[ia]
-            length = np.linalg.norm(seg, axis=1)
+            length = np.sqrt(np.einsum("ij,ij->i", seg, seg))
             u = seg / length[:, None]
-            dw = np.array([targets[p] for p in parts]) @ rb.T
-            res[:3 * len(parts)] = (u - dw).ravel()
+            dw = T @ rb.T
+            res[:k] = (u - dw).ravel()
             if jacobian:
                 J = d.J[:, r.idx_v]
                 # linear Jacobian of each frame origin: v + w x p, only over the joints that support it
-                lin = (J[:3][None, :, :] - _skews(pos) @ J[3:]) * self.mask[:, None, :]
+                lin = (J[:3][None, :, :] - _skews(pos) @ J[3:]) * self.mask[used][:, None, :]
                 dj = (lin[ib] - lin[ia]) / length[:, None, None]
                 ju = dj - u[:, :, None] * np.einsum("ki,kij->kj", u, dj)[:, None, :]
                 if self.body_moves:
                     wb = J[3:] * self.mask[self.slot[r.body_frame]]
                     ju += _skews(dw) @ wb
-                jac[:3 * len(parts)] = ju.reshape(-1, r.dof)
-        if len(res) > 3 * len(parts):
+                jac[:k] = ju.reshape(-1, r.dof)
+        if len(res) > k:
             i = self.yaw_index
             w = np.sqrt(self.torso_weight)
             res[-1] = w * (self.yaw_sign * (q[i] - r.rest[i]) - yaw)
@@ -244,7 +255,7 @@ class Decoder:
         """Solve without collision rows; where that pose collides, solve again from the start with the rows."""
         sol = self._gauss_newton(targets, start, yaw, collide=False, keep=keep)
         col = self.collision
-        if col is not None and col.min_distance(self.robot.full_q(sol.q)) < 0.0:
+        if col is not None and col.min_distance(self.robot.full_q(sol.q), within=0.0) < 0.0:
             sol = self._gauss_newton(targets, start, yaw, collide=True, keep=keep)
         return sol
 
@@ -253,8 +264,11 @@ class Decoder:
         dirs = self.robot.segment_directions(q)
         missed = []
         for side, parts in self.arms.items():
-            if any(p in cells and Symbol.from_vector(dirs[p]) != cells[p] for p in parts):
-                missed.append(side)
+            named = [p for p in parts if p in cells]
+            if named:
+                got = _cell_keys(np.array([dirs[p] for p in named]))
+                if any(int(g) != _symbol_key(cells[p]) for g, p in zip(got, named)):
+                    missed.append(side)
         return missed
 
     def _reseed(self, side: str, sol: Solution, targets: dict[str, np.ndarray], yaw: float | None,
@@ -265,7 +279,7 @@ class Decoder:
         parts = self.arms[side]
         if not all(p in cells for p in parts):
             return sol
-        key = tuple(_cell_key(cells[p].vector()) for p in parts)
+        key = tuple(_symbol_key(cells[p]) for p in parts)
         idx = self.arm_index[side]
         col = self.collision
         table = self._seeds(side)
@@ -327,7 +341,8 @@ class Decoder:
         at every iterate (steps into collision are refused); with keep, rows holding each named part in its cell."""
         n = len(q)
         col = self.collision if collide else None
-        res, jac = self._evaluate(q, targets, yaw)
+        task = self._task(targets)
+        res, jac = self._evaluate(q, task, yaw)
         G, h, dmin = self._rows(q, targets, res, jac, col, keep)
         f = self._cost(q, res)
         radius = self.trust_radius
@@ -362,13 +377,14 @@ class Decoder:
             alpha, accepted = 1.0, False
             while alpha * step > 1e-9:
                 q_new = np.clip(q + alpha * dq, self.lower, self.upper)
-                res_new, _ = self._evaluate(q_new, targets, yaw, jacobian=False)
+                # the full step usually holds: evaluate its Jacobian at once; backtracked trials need no Jacobian
+                res_new, jac_new = self._evaluate(q_new, task, yaw, jacobian=alpha == 1.0)
                 f_new = self._cost(q_new, res_new)
                 lin = res + alpha * jdq
                 e_new = q + alpha * dq - self.robot.rest
                 rho = (f - f_new) / max(f - float(lin @ lin + mu * (self.W * e_new) @ e_new), 1e-300)
                 if rho > 1e-4 and col is not None:
-                    if col.min_distance(self.robot.full_q(q_new)) < min(0.0, dmin) - 1e-6:
+                    if col.min_distance(self.robot.full_q(q_new), within=max(0.0, dmin)) < min(0.0, dmin) - 1e-6:
                         rho = -1.0  # the step went into (or deeper into) a collision
                 log.debug("iteration %d: cost %.3e, predicted %.3e, ratio %.3f, step %.3e, radius %.3e",
                           it, f, pred, rho, alpha * step, radius)
@@ -380,9 +396,8 @@ class Decoder:
                 converged = True
                 break
             stalled = stalled + 1 if f - f_new < self.stall * f else 0
-            q = q_new
-            res, jac = self._evaluate(q, targets, yaw)
-            f = self._cost(q, res)
+            q, res, f = q_new, res_new, f_new
+            jac = jac_new if alpha == 1.0 else self._evaluate(q, task, yaw)[1]
             if col is not None or keep:
                 G, h, dmin = self._rows(q, targets, res, jac, col, keep)
             if stalled >= 3:  # large-residual tail: Gauss-Newton creeps; the pose no longer changes its cells
@@ -437,6 +452,12 @@ def _cell_keys(vectors: np.ndarray) -> np.ndarray:
 def _cell_key(v: np.ndarray) -> int:
     """The cell id of one direction."""
     return int(_cell_keys(np.asarray(v, dtype=float)[None, :])[0])
+
+
+@lru_cache(maxsize=None)
+def _symbol_key(sym: Symbol) -> int:
+    """The cell id of a symbol (cached: symbols are few)."""
+    return _cell_key(sym.vector())
 
 
 def _fill_centres() -> None:
@@ -566,9 +587,10 @@ class SelfCollision:
         results = [_result(pin.computeDistance(self.geom_model, self.geom_data, int(k))) for k in near]
         return near, results
 
-    def min_distance(self, q_full: np.ndarray) -> float:
-        """Smallest signed distance over the checked pairs (metres; negative = penetration; inf when none is near)."""
-        _, results = self._closest(q_full, self.activation)
+    def min_distance(self, q_full: np.ndarray, within: float | None = None) -> float:
+        """Smallest signed distance over the checked pairs closer than `within` (default: activation) by their
+        bounding spheres (metres; negative = penetration; inf when none is that close)."""
+        _, results = self._closest(q_full, self.activation if within is None else within)
         return min((res[0] for res in results), default=float("inf"))
 
     def rows(self, q: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None, float]:
