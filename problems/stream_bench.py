@@ -4,7 +4,9 @@
    p99 < 1 ms), achieved rate, bus bytes and utilisation.
 2. The highest rate the loop sustains: short runs at rising rates; a rate is sustained when no
    deadline is missed, the achieved rate is within 0.5 % of it and no poll had to be skipped
-   (a reply that cannot fit in the period means the bus, not the loop, is the limit). Compared with the bus's theoretical
+   (a reply that cannot fit in the period means the bus, not the loop, is the limit). Because missed
+   deadlines also count the machine's scheduling stalls, the loop's own capacity is reported too:
+   1 / median of its busy time per period (goal write + poll and its reply), in the same runs. Compared with the bus's theoretical
    maximum for the same packets: baud / (10 bits x bytes per period), where a period carries one goal
    sync write for all 12 servos and one present-position read with its status reply.
 
@@ -52,7 +54,8 @@ def run(servo_map, limits, traj: Trajectory, rate: float, spin: float) -> Stream
     virtual = VirtualBus(servo_map, start=start)
     try:
         bus = ServoBus(virtual.transport, servo_map)
-        streamer = Streamer(bus, limits, rate=rate, max_misses=VIRTUAL_MAX_MISSES, spin=spin)
+        # the emulator shares this machine's CPUs: a stall of it is counted (failed polls), not a fault
+        streamer = Streamer(bus, limits, rate=rate, max_misses=max(VIRTUAL_MAX_MISSES, int(rate)), spin=spin)
         stats = streamer.run(traj)
         goals = virtual.goals()
         final = dict(zip(servo_map.ids, servo_map.to_ticks(limits.clamp(traj.q[-1]))))
@@ -111,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
           f"period jitter p50 {base[0] * 1e3:.3f} ms, p99 {base[1] * 1e3:.3f} ms, max {base[2] * 1e3:.3f} ms")
 
     print(f"\n--- highest sustained rate ({args.probe_seconds:g} s per probe) ---")
-    best = 0.0
+    best = capacity = 0.0
     probe = gesture(servo_map, limits, args.probe_seconds)
     for rate in PROBE_RATES:
         try:
@@ -121,13 +124,19 @@ def main(argv: list[str] | None = None) -> int:
             continue
         p50, p99, pmax = s.jitter()
         ok = sustained(s, rate)
-        print(f"{rate:>5} Hz: achieved {s.achieved_rate:8.1f} Hz, missed {s.missed:>5}, jitter p99 "
-              f"{p99 * 1e3:6.3f} ms, failed/skipped polls {s.poll_failures:>4}/{s.polls_skipped:<4}, utilisation {100 * s.utilisation:5.1f}%  "
+        w50, w99 = s.work_time()
+        if w50 > 0 and s.polls_skipped <= 0.01 * s.samples:   # a period's full work was measured
+            capacity = max(capacity, 1.0 / w50)
+        print(f"{rate:>5} Hz: achieved {s.achieved_rate:7.1f} Hz, missed {s.missed:>5}, jitter p99 "
+              f"{p99 * 1e3:6.3f} ms, work p50/p99 {w50 * 1e3:.3f}/{w99 * 1e3:.3f} ms, failed/skipped polls "
+              f"{s.poll_failures}/{s.polls_skipped}, utilisation {100 * s.utilisation:4.1f}%  "
               f"{'sustained' if ok else 'NOT sustained'}")
         if ok:
             best = float(rate)
     theory = max_rate(servo_map, per_cycle)
     print(f"highest sustained rate: {best:.0f} Hz = {100 * best / theory:.0f}% of the bus maximum {theory:.0f} Hz")
+    print(f"loop capacity (1 / median busy time per period, runs with <= 1% polls skipped): {capacity:.0f} Hz = "
+          f"{100 * capacity / theory:.0f}% of the bus maximum")
     return 0
 
 

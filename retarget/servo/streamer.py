@@ -123,8 +123,11 @@ class StreamStats:
     samples: int = 0                   # goal packets sent in the loop
     ramp_samples: int = 0
     duration: float = 0.0              # s from the first deadline to the last send
-    intervals: list[float] = field(default_factory=list, repr=False)
-    lateness: list[float] = field(default_factory=list, repr=False)
+    intervals: list[float] = field(default_factory=list, repr=False)   # between consecutive on-time sends
+    lateness: list[float] = field(default_factory=list, repr=False)    # send time - deadline
+    work: list[float] = field(default_factory=list, repr=False)        # busy time per period (send + poll)
+    first_send: float = 0.0
+    last_send: float = 0.0
     missed: int = 0                    # deadlines whose sample did not go out before the next deadline
     bytes_tx: int = 0
     bytes_rx: int = 0
@@ -137,8 +140,15 @@ class StreamStats:
 
     @property
     def achieved_rate(self) -> float:
-        """Samples per second actually sent."""
-        return (len(self.intervals) / sum(self.intervals)) if self.intervals else 0.0
+        """Goal packets per second actually sent, first to last."""
+        span = self.last_send - self.first_send
+        return (self.samples - 1) / span if self.samples > 1 and span > 0 else 0.0
+
+    def work_time(self) -> tuple[float, float]:
+        """Busy time per period (send + poll): p50, p99 (s); 1 / p99 is the rate the loop itself can carry."""
+        if not self.work:
+            return (0.0, 0.0)
+        return (float(np.percentile(self.work, 50)), float(np.percentile(self.work, 99)))
 
     def jitter(self) -> tuple[float, float, float]:
         """Period jitter |interval - period|: p50, p99, max (s)."""
@@ -166,6 +176,8 @@ class StreamStats:
             f"{self.achieved_rate:.2f} Hz achieved of {self.rate:g} Hz",
             f"period jitter p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms, max {pmax * 1e3:.3f} ms; "
             f"max lateness {late * 1e3:.3f} ms; missed deadlines {self.missed}",
+            f"work per period (send + poll): p50 {self.work_time()[0] * 1e3:.3f} ms, "
+            f"p99 {self.work_time()[1] * 1e3:.3f} ms",
             f"bus: {self.bytes_tx} B sent, {self.bytes_rx} B received, {self.bytes_per_s:.0f} B/s, "
             f"utilisation {100 * self.utilisation:.1f}% at {self.baud} baud",
             f"safety: {self.clamped} joint samples clamped into limits, {self.rate_limited} velocity-limited, "
@@ -265,6 +277,9 @@ class Streamer:
                 stats.intervals.append(woke - last_send)
             stats.lateness.append(woke - deadline)
             last_send = woke
+            if stats.samples == 0:
+                stats.first_send = woke
+            stats.last_send = woke
             stats.samples += 1
             stats.duration = woke - t0 + self.period
             # wait for a poll's reply at most until the next deadline (and poll_timeout); a period already
@@ -285,6 +300,7 @@ class Streamer:
                         raise BusError(f"{exc} ({misses} polls in a row)") from None
             k += 1
             done = time.perf_counter()
+            stats.work.append(done - woke)
             if k < len(rows) and done > t0 + (k + 1) * self.period:
                 behind = int((done - t0) / self.period) - k
                 stats.missed += behind
