@@ -6,9 +6,10 @@
    deadline is missed, the achieved rate is within 0.5 % of it and no poll had to be skipped
    (a reply that cannot fit in the period means the bus, not the loop, is the limit). Because missed
    deadlines also count the machine's scheduling stalls, the loop's own capacity is reported too:
-   1 / median of its busy time per period (goal write + poll and its reply), in the same runs. Compared with the bus's theoretical
-   maximum for the same packets: baud / (10 bits x bytes per period), where a period carries one goal
-   sync write for all 12 servos and one present-position read with its status reply.
+   1 / median of its busy time per period (goal write + poll and its reply), in the same runs.
+   Both are compared with the bus's theoretical maximum for the same packets: baud / (10 bits x
+   bytes per period), where a period carries one goal sync write for all 12 servos and one
+   present-position read with its status reply.
 
 The virtual bus is wire-timed: host writes take their bytes' time at 1 Mbaud and the emulator (its own
 process) answers a read only after the request and reply would have crossed the wire.

@@ -94,5 +94,6 @@ class Codec(ABC):
         """Bytes of the reply to `inst` (0 when none), for bus timing."""
         if not self.expects_reply(inst):
             return 0
-        data = bytes(inst.length) if inst.kind == "read" else (bytes(self.ping_data_length) if inst.kind == "ping" else b"")
+        sizes = {"read": inst.length, "ping": self.ping_data_length}
+        data = bytes(sizes.get(inst.kind, 0))
         return len(self.encode_reply(inst, Reply(inst.servo_id, 0, data)))

@@ -19,6 +19,7 @@ import select
 import signal
 import time
 from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
 
 from . import codec_for
 from .codec import ChecksumError, Codec, Instruction, Reply
@@ -131,7 +132,7 @@ class Emulator:
         """Packets dropped for a bad checksum."""
         return self.bad_checksums
 
-    def serve(self, control) -> None:
+    def serve(self, control: Connection) -> None:
         """Answer the bus and the control pipe until told to stop, the pipe closes or the bus goes away."""
         buf = b""
         while True:
@@ -247,7 +248,7 @@ class Emulator:
             self.closed = True
 
 
-def _emulate(fd: int, protocol: str, servos: list[EmulatedServo], baud: int | None, control) -> None:
+def _emulate(fd: int, protocol: str, servos: list[EmulatedServo], baud: int | None, control: Connection) -> None:
     """Child-process entry: Ctrl-C belongs to the host, which stops the stream and then us."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     emulator = Emulator(fd, codec_for(protocol), servos, baud)
@@ -282,7 +283,7 @@ class VirtualBus:
         self.transport = SerialTransport(self.pty.slave_name, servo_map.baud, pace=wire_timing)
         self.transport.device = "virtual"
 
-    def _call(self, name: str, *args):
+    def _call(self, name: str, *args: object) -> object:
         """Ask the emulator process something; bounded wait."""
         self._control.send((name, args))
         if not self._control.poll(self.timeout):

@@ -6,7 +6,7 @@ import logging
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
-from typing import Iterator
+from typing import TYPE_CHECKING, Callable, Iterator
 
 from ..errors import InputError
 from ..plan import Trajectory
@@ -17,6 +17,9 @@ from .codec import read
 from .config import MODELS, ServoMap, ServoSpec, load_servo_map, resolve_robot_toml, servo_joint_limits
 from .streamer import Streamer, StreamStats, commands
 from .transport import SerialTransport
+
+if TYPE_CHECKING:
+    from .emulator import VirtualBus
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +55,7 @@ def scan_map(protocol: str, ids: list[int], baud: int) -> ServoMap:
 
 
 @contextmanager
-def open_bus(port: str, servo_map: ServoMap, timeout: float = 0.05) -> Iterator[tuple[ServoBus, object]]:
+def open_bus(port: str, servo_map: ServoMap, timeout: float = 0.05) -> Iterator[tuple[ServoBus, "VirtualBus | None"]]:
     """A ServoBus on a serial device or on the virtual bus (yields the bus and the VirtualBus or None)."""
     if port == VIRTUAL:
         from .emulator import VirtualBus
@@ -173,7 +176,7 @@ def cycle_bytes(servo_map: ServoMap, poll: bool = True) -> int:
 
 
 def stream(traj: Trajectory, servo_map: ServoMap, limits: JointLimits, port: str, rate: float,
-           on_start=None) -> StreamStats:
+           on_start: Callable[[Streamer], None] | None = None) -> StreamStats:
     """Open the bus, stream `traj` with safe start and stop, close the bus; faults raise BusError."""
     with open_bus(port, servo_map) as (bus, virtual):
         streamer = Streamer(bus, limits, rate, max_misses=VIRTUAL_MAX_MISSES if virtual is not None else 3)

@@ -12,9 +12,10 @@ Safety is always on:
   on every servo (the robot goes limp). Stop packets are sync writes, which need no reply, so they go
   out even when the servos have stopped answering;
 - faults never hang: every read has a deadline (while streaming: the rest of the period, so a slow
-  reply never delays the next deadline), writes have a timeout. A port failure is a fault at once; a servo that does not answer a poll, or answers
-  with a bad checksum, is polled again the next period, and `max_misses` failures in a row are a fault.
-  The loop sends the stop in the period it declares the fault.
+  reply never delays the next deadline), writes have a timeout. A port failure is a fault at once;
+  a servo that does not answer a poll, or answers with a bad checksum, is polled again the next
+  period, and `max_misses` failures in a row are a fault. The loop sends the stop in the period it
+  declares the fault.
 """
 
 from __future__ import annotations
