@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         p50, p99, pmax = s.jitter()
         ok = sustained(s, rate)
         w50, w99 = s.work_time()
-        if w50 > 0 and s.polls_skipped <= 0.01 * s.samples:   # a period's full work was measured
+        if w50 > 0 and s.polls_skipped <= 0.05 * s.samples:   # (nearly) every period did its full work
             capacity = max(capacity, 1.0 / w50)
         print(f"{rate:>5} Hz: achieved {s.achieved_rate:7.1f} Hz, missed {s.missed:>5}, jitter p99 "
               f"{p99 * 1e3:6.3f} ms, work p50/p99 {w50 * 1e3:.3f}/{w99 * 1e3:.3f} ms, failed/skipped polls "
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
             best = float(rate)
     theory = max_rate(servo_map, per_cycle)
     print(f"highest sustained rate: {best:.0f} Hz = {100 * best / theory:.0f}% of the bus maximum {theory:.0f} Hz")
-    print(f"loop capacity (1 / median busy time per period, runs with <= 1% polls skipped): {capacity:.0f} Hz = "
+    print(f"loop capacity (1 / median busy time per period, runs with <= 5% polls skipped): {capacity:.0f} Hz = "
           f"{100 * capacity / theory:.0f}% of the bus maximum")
     return 0
 

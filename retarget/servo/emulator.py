@@ -238,10 +238,12 @@ class Emulator:
         out = self.codec.encode_reply(inst, reply)
         if ("bad_checksum", None) in self.active or ("bad_checksum", servo.id) in self.active:
             out = out[:-1] + bytes([out[-1] ^ 0xFF]) if len(out) > 1 else b"\x00"
-        if self.baud:
-            delay = arrived + (len(raw) + len(out)) * 10.0 / self.baud - time.perf_counter()
-            if delay > 0:
-                time.sleep(delay)
+        if self.baud:  # answer when the request and the reply would have crossed the wire
+            due = arrived + (len(raw) + len(out)) * 10.0 / self.baud
+            if due - time.perf_counter() > 0.002:
+                time.sleep(due - time.perf_counter() - 0.001)
+            while time.perf_counter() < due:
+                pass
         try:
             os.write(self.fd, out)
         except OSError:

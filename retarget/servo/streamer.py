@@ -310,6 +310,13 @@ class Streamer:
 
     def safe_stop(self) -> str:
         """Apply the stop policy with packets that need no reply; says what was done."""
+        try:
+            return self._stop()
+        except KeyboardInterrupt:   # a second Ctrl-C must not leave the servos half stopped
+            return self._stop()
+
+    def _stop(self) -> str:
+        """One attempt at the stop policy."""
         if not self.torque_on:
             return "nothing to stop (torque was never enabled)"
         try:
