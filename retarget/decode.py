@@ -383,8 +383,11 @@ class Decoder:
                 lin = res + alpha * jdq
                 e_new = q + alpha * dq - self.robot.rest
                 rho = (f - f_new) / max(f - float(lin @ lin + mu * (self.W * e_new) @ e_new), 1e-300)
+                closest = None
                 if rho > 1e-4 and col is not None:
-                    if col.min_distance(self.robot.full_q(q_new), within=max(0.0, dmin)) < min(0.0, dmin) - 1e-6:
+                    closest = col._closest(self.robot.full_q(q_new), col.activation)
+                    floor = 0.0 if dmin >= 0.0 else dmin - 1e-9
+                    if min((res.min_distance for res in closest[1]), default=float("inf")) < floor:
                         rho = -1.0  # the step went into (or deeper into) a collision
                 log.debug("iteration %d: cost %.3e, predicted %.3e, ratio %.3f, step %.3e, radius %.3e",
                           it, f, pred, rho, alpha * step, radius)
@@ -399,7 +402,7 @@ class Decoder:
             q, res, f = q_new, res_new, f_new
             jac = jac_new if alpha == 1.0 else self._evaluate(q, task, yaw)[1]
             if col is not None or keep:
-                G, h, dmin = self._rows(q, targets, res, jac, col, keep)
+                G, h, dmin = self._rows(q, targets, res, jac, col, keep, closest)
             if stalled >= 3:  # large-residual tail: Gauss-Newton creeps; the pose no longer changes its cells
                 converged = True
                 break
@@ -409,12 +412,12 @@ class Decoder:
                 radius = max(alpha * step, 1e-3)
         return Solution(q=q, cost=f, iterations=it, converged=converged)
 
-    def _rows(self, q, targets, res, jac, col, keep) -> tuple[np.ndarray | None, np.ndarray | None, float]:
+    def _rows(self, q, targets, res, jac, col, keep, closest=None) -> tuple[np.ndarray | None, np.ndarray | None, float]:
         """Inequality rows G dq <= h (collision distances; for parts in keep, their cells' half-spaces) and the
         smallest signed distance at q."""
         rows, dmin = [], float("inf")
         if col is not None:
-            G, h, dmin = col.rows(q)
+            G, h, dmin = col.rows(q, closest)
             rows.append((G, h))
         if keep:
             rb = self.robot.body_rotation()
@@ -524,6 +527,15 @@ class SelfCollision:
         objs = gm.geometryObjects
         self.centre = np.array([np.asarray(o.geometry.aabb_center) for o in objs]).reshape(-1, 3)
         self.radius = np.array([o.geometry.aabb_radius for o in objs])
+        # bounding capsules (segment along the local box's longest side), tighter than spheres for long links
+        self.axis = np.zeros((len(objs), 3))
+        self.capsule_radius = np.zeros(len(objs))
+        for i, o in enumerate(objs):
+            box = o.geometry.aabb_local
+            half = 0.5 * (np.asarray(box.max_) - np.asarray(box.min_))
+            k = int(np.argmax(half))
+            self.axis[i, k] = half[k]
+            self.capsule_radius[i] = np.linalg.norm(np.delete(half, k))
         self.geom_data = pin.GeometryData(gm)
         self.pairs: list[tuple[int, int]] = []
         pin.framesForwardKinematics(robot.model, robot.data, robot.q_rest_full)
@@ -544,7 +556,7 @@ class SelfCollision:
         self.second = np.array([b for _, b in self.pairs], dtype=int)
         self.joint_of = [int(o.parentJoint) for o in objs]
         used = sorted(set(self.first) | set(self.second))
-        self.used_centres = [(int(i), self.centre[i]) for i in used]
+        self.used = [int(i) for i in used]
         self.used_index = np.zeros(len(objs), dtype=int)
         self.used_index[used] = np.arange(len(used))
 
@@ -572,37 +584,43 @@ class SelfCollision:
         return groups
 
     def _closest(self, q_full: np.ndarray, within: float) -> tuple[np.ndarray, list]:
-        """Indices of pairs whose bounding spheres come within `within`, and their exact distance results."""
+        """Indices of pairs whose bounding capsules come within `within`, and their exact distance results."""
         r = self.robot
         if not self.pairs:
             return np.zeros(0, dtype=int), []
         pin.framesForwardKinematics(r.model, r.data, q_full)
         pin.updateGeometryPlacements(r.model, r.data, self.geom_model, self.geom_data)
         omg = self.geom_data.oMg
-        centres = np.array([omg[i].act(c) for i, c in self.used_centres])
-        centres = centres[self.used_index]
-        gap = np.linalg.norm(centres[self.first] - centres[self.second], axis=1) - self.radius[self.first] - self.radius[self.second]
+        rot = np.array([omg[i].rotation for i in self.used])
+        trans = np.array([omg[i].translation for i in self.used])
+        centres = (np.einsum("kij,kj->ki", rot, self.centre[self.used]) + trans)[self.used_index]
+        axes = np.einsum("kij,kj->ki", rot, self.axis[self.used])[self.used_index]
+        a, b = self.first, self.second
+        gap = _segment_distance(centres[a] - axes[a], centres[a] + axes[a], centres[b] - axes[b], centres[b] + axes[b])
+        gap -= self.capsule_radius[a] + self.capsule_radius[b]
         near = np.flatnonzero(gap < within)
         objs = self.geom_model.geometryObjects
-        results = [_result(pin.computeDistance(self.geom_model, self.geom_data, int(k))) for k in near]
+        results = [pin.computeDistance(self.geom_model, self.geom_data, int(k)) for k in near]
         return near, results
 
     def min_distance(self, q_full: np.ndarray, within: float | None = None) -> float:
         """Smallest signed distance over the checked pairs closer than `within` (default: activation) by their
         bounding spheres (metres; negative = penetration; inf when none is that close)."""
         _, results = self._closest(q_full, self.activation if within is None else within)
-        return min((res[0] for res in results), default=float("inf"))
+        return min((res.min_distance for res in results), default=float("inf"))
 
-    def rows(self, q: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None, float]:
+    def rows(self, q: np.ndarray, closest: tuple | None = None) -> tuple[np.ndarray | None, np.ndarray | None, float]:
         """G, h with G dq <= h meaning d_i + grad d_i . dq >= margin for every pair closer than activation, and
-        the smallest signed distance (inf when no pair is that close)."""
+        the smallest signed distance (inf when no pair is that close). `closest`: this q's _closest(activation),
+        computed after the joint Jacobians at q (then they are not computed again)."""
         r = self.robot
         full = r.full_q(q)
-        near, results = self._closest(full, self.activation)
-        close = [(k, res) for k, res in zip(near, results) if res[0] < self.activation]
+        near, results = closest if closest is not None else self._closest(full, self.activation)
+        close = [(k, _result(res)) for k, res in zip(near, results) if res.min_distance < self.activation]
         if not close:
             return None, None, float("inf")
-        pin.computeJointJacobians(r.model, r.data, full)
+        if closest is None:
+            pin.computeJointJacobians(r.model, r.data, full)
         jcache: dict[int, np.ndarray] = {}
         G, h = [], []
         for k, (dist, p1, p2, normal) in close:
@@ -625,6 +643,31 @@ class SelfCollision:
 
 
 _DIST_REQUEST = coal.DistanceRequest()
+
+
+def _segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Distance between segments p0-p1 and q0-q1, row by row ([N, 3] each; Ericson's clamped closest points)."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a = np.einsum("ij,ij->i", d1, d1)
+    e = np.einsum("ij,ij->i", d2, d2)
+    f = np.einsum("ij,ij->i", d2, r)
+    c = np.einsum("ij,ij->i", d1, r)
+    b = np.einsum("ij,ij->i", d1, d2)
+    pa, pe = a > 1e-12, e > 1e-12
+    sa, se = np.where(pa, a, 1.0), np.where(pe, e, 1.0)
+    denom = a * e - b * b
+    s = np.where(denom > 1e-12 * np.maximum(a * e, 1e-300), np.clip((b * f - c * e) / np.where(denom > 0, denom, 1.0), 0, 1), 0.0)
+    t = (b * s + f) / se
+    s = np.where(t < 0.0, np.clip(-c / sa, 0, 1), np.where(t > 1.0, np.clip((b - c) / sa, 0, 1), s))
+    t = np.clip(t, 0.0, 1.0)
+    # degenerate segments (points)
+    s = np.where(~pe, np.clip(-c / sa, 0, 1), s)
+    t = np.where(~pe, 0.0, t)
+    s = np.where(~pa, 0.0, s)
+    t = np.where(~pa, np.clip(f / se, 0, 1), t)
+    t = np.where(~pa & ~pe, 0.0, t)
+    gap = (p0 + d1 * s[:, None]) - (q0 + d2 * t[:, None])
+    return np.sqrt(np.einsum("ij,ij->i", gap, gap))
 
 
 def _result(res) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:

@@ -62,16 +62,18 @@ def test_collision_rows_match_distance_changes():
                              "left_forearm": Symbol(Direction.RIGHT, Level.MIDDLE).vector()}, r.rest, 0.0).q
     G, h, dmin = col.rows(q)
     assert G is not None and dmin >= 0.0
-    rng = np.random.default_rng(0)
-    dq = rng.normal(size=r.dof) * 1e-4
-    near, before = col._closest(r.full_q(q), col.activation)
-    _, after = col._closest(r.full_q(q + dq), col.activation + 0.01)
-    d0 = {int(k): res[0] for k, res in zip(near, before)}
-    # the linearised distances (-G dq) predict the change of the closest pair to first order
+
+    def distances(qq, within):
+        near, results = col._closest(r.full_q(qq), within)
+        return {int(k): res.min_distance for k, res in zip(near, results)}
+
+    d0 = distances(q, col.activation)
+    rows = sorted(k for k, d in d0.items() if d < col.activation)  # the order of rows(q)
+    dq = np.random.default_rng(0).normal(size=r.dof) * 1e-4
+    d1 = distances(q + dq, col.activation + 0.01)
     k = min(d0, key=d0.get)
-    d1 = dict(zip((int(i) for i in col._closest(r.full_q(q + dq), col.activation + 0.01)[0]), (a[0] for a in after)))
-    row = list(sorted(i for i, res in zip(near, before) if res[0] < col.activation)).index(k)
-    assert abs((d1[k] - d0[k]) - (-G[row] @ dq)) < 2e-6
+    # the linearised distance (-G dq) predicts the change of the closest pair to first order
+    assert abs((d1[k] - d0[k]) - (-G[rows.index(k)] @ dq)) < 2e-6
 
 
 @settings(max_examples=12, deadline=None)
