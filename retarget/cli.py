@@ -49,6 +49,102 @@ def _run_convert(args) -> int:
 
 COMMANDS.append(_add_convert)
 
+
+def _add_encode(sub) -> None:
+    """retarget encode CAPTURE [-o OUT] [--method M] [--format F] [--joint-map FILE.json]."""
+    from .io import SCORE_FORMATS
+    from .observe import METHODS
+
+    p = sub.add_parser("encode", help="notate a capture (Kinect CSV, BVH, .npz) as a Labanotation score")
+    p.add_argument("capture", help="capture file: .csv (Kinect v2), .bvh or .npz")
+    p.add_argument("-o", "--output", help="score file to write (default: print to stdout)")
+    p.add_argument("--method", choices=METHODS, default="paper", help="key-frame method (default paper)")
+    p.add_argument("--format", choices=SCORE_FORMATS, default="retarget", help="score format (default retarget)")
+    p.add_argument("--joint-map", metavar="FILE.json",
+                   help="BVH only: JSON object mapping rig joint names to canonical joints")
+    p.set_defaults(func=_run_encode)
+
+
+def _joint_map(path: str) -> dict[str, str]:
+    """Read a --joint-map file: a JSON object of rig joint name -> canonical joint name."""
+    import json
+
+    from .errors import InputError
+
+    try:
+        data = json.loads(open(path, encoding="utf-8").read())
+    except FileNotFoundError:
+        raise InputError("no such file", path=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read ({exc})", path=path) from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not valid JSON ({exc.msg})", path=path, line=exc.lineno) from None
+    if not isinstance(data, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
+        raise InputError("a joint map must be a JSON object of rig joint name -> canonical joint name", path=path)
+    return data
+
+
+def _run_encode(args) -> int:
+    """Read the capture, encode it, write or print the score."""
+    from pathlib import Path
+
+    from .errors import InputError
+    from .io import read_capture, score_to_text, write_score
+    from .observe import encode
+
+    options = {}
+    if args.joint_map:
+        if Path(args.capture).suffix.lower() != ".bvh":
+            raise InputError("--joint-map applies to BVH captures only", path=args.capture)
+        options["mapping"] = _joint_map(args.joint_map)
+    score = encode(read_capture(args.capture, **options), args.method)
+    if args.output:
+        write_score(score, args.output, args.format)
+    else:
+        sys.stdout.write(score_to_text(score, args.format))
+    return 0
+
+
+COMMANDS.append(_add_encode)
+
+
+def _add_synth(sub) -> None:
+    """retarget synth SCORE -o CAPTURE.csv [--noise-mm N] [--drop P] [--seed S]."""
+    p = sub.add_parser("synth", help="a simulated performer: perform a score as a Kinect v2 CSV capture")
+    p.add_argument("score", help="score file (any format)")
+    p.add_argument("-o", "--output", required=True, help="capture to write (.csv Kinect v2, or .npz)")
+    p.add_argument("--noise-mm", type=float, default=5.0, help="Gaussian noise per coordinate, mm (default 5)")
+    p.add_argument("--drop", type=float, default=0.02, help="share of dropped frames, 0-1 (default 0.02)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--fps", type=float, default=30.0, help="frame rate (default 30)")
+    p.set_defaults(func=_run_synth)
+
+
+def _run_synth(args) -> int:
+    """Perform the score and write the capture."""
+    from pathlib import Path
+
+    from .errors import InputError
+    from .io import kinect_csv, read_score
+    from .synth import synthesize
+
+    if not args.noise_mm >= 0:
+        raise InputError(f"must be >= 0, got {args.noise_mm}", field="--noise-mm")
+    if not 0 <= args.drop < 1:
+        raise InputError(f"must be in [0, 1), got {args.drop}", field="--drop")
+    if not 1 <= args.fps <= 1000:
+        raise InputError(f"must be in [1, 1000], got {args.fps}", field="--fps")
+    motion = synthesize(read_score(args.score), fps=args.fps, noise_mm=args.noise_mm, drop=args.drop,
+                        seed=args.seed)
+    if Path(args.output).suffix.lower() == ".npz":
+        motion.save(args.output)
+    else:
+        kinect_csv.write(motion, args.output)
+    return 0
+
+
+COMMANDS.append(_add_synth)
+
 # --- robots and decoding: robots, decode ---
 
 
@@ -282,6 +378,25 @@ def _cmd_servos_scan(args) -> int:
 COMMANDS += [_add_stream, _add_servos]
 
 # --- demo and bench ---
+
+
+def _add_demo(sub) -> None:
+    """retarget demo [--out DIR]: the whole pipeline on a built-in gesture, no hardware needed."""
+    p = sub.add_parser("demo", help="synthesise a gesture, encode, decode, plan and stream it (virtual bus)")
+    p.add_argument("--out", default="demo_out", help="folder for the capture, score, key poses, trajectories")
+    p.add_argument("--no-stream", action="store_true", help="skip streaming to the virtual servo bus")
+    p.set_defaults(func=_run_demo)
+
+
+def _run_demo(args) -> int:
+    from pathlib import Path
+
+    from . import demo
+
+    return demo.run(Path(args.out), stream=not args.no_stream)
+
+
+COMMANDS.append(_add_demo)
 
 
 def _add_bench(sub) -> None:

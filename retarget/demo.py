@@ -1,0 +1,102 @@
+"""`retarget demo`: the whole pipeline on a built-in gesture, with no hardware and no downloads.
+
+A simulated performer waves hello; the capture is encoded back into a score, decoded on several
+robots, planned into jerk-limited trajectories and streamed to gesturebot on the virtual servo bus.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .notation import Entry, Score, Symbol
+from .render.table import format_table, score_table
+
+DEMO_ROBOTS = ("g1", "baxter", "gesturebot", "lfo9")
+STREAM_ROBOT = "gesturebot"
+
+
+def wave_score() -> Score:
+    """The demo gesture: the right arm rises to the side and waves twice; the left arm opens; the head turns."""
+    def column(*states: tuple[float, float, str, str]) -> list[Entry]:
+        return [Entry(start, end, Symbol(d, lv)) for start, end, d, lv in states]
+
+    return Score(parts={
+        "right_upper_arm": column((0.0, 0.1, "place", "low"), (0.4, 1.2, "right", "middle"),
+                                  (3.6, 4.4, "place", "low")),
+        "right_forearm": column((0.0, 0.1, "place", "low"), (0.4, 1.2, "right", "high"),
+                                (1.6, 2.1, "place", "high"), (2.3, 2.8, "right", "high"),
+                                (3.0, 3.5, "place", "high"), (3.6, 4.4, "place", "low")),
+        "left_upper_arm": column((0.0, 0.1, "place", "low"), (1.0, 1.8, "left_forward", "low"),
+                                 (3.6, 4.4, "place", "low")),
+        "left_forearm": column((0.0, 0.1, "place", "low"), (1.0, 1.8, "left_forward", "middle"),
+                               (3.6, 4.4, "place", "low")),
+        "head": column((0.0, 0.1, "forward", "middle"), (1.2, 1.9, "right_forward", "middle"),
+                       (3.6, 4.4, "forward", "middle")),
+        "torso": [Entry(0.0, 0.1, rotation_deg=0.0), Entry(1.2, 1.9, rotation_deg=-30.0),
+                  Entry(3.6, 4.4, rotation_deg=0.0)],
+    }, meta={"name": "wave_hello", "source": "retarget demo"})
+
+
+def error_table(robot_name: str, keyposes) -> str:
+    """Per part: states, how many re-encode to the target cell, median and max angle error."""
+    rows = []
+    parts = sorted({p for pose in keyposes.parts for p in pose})
+    for part in parts:
+        reports = [pose[part] for pose in keyposes.parts if part in pose]
+        errors = np.array([r["error_deg"] for r in reports])
+        hits = sum(r["achieved"] == r["target"] for r in reports)
+        rows.append([part, str(len(reports)), f"{hits}/{len(reports)}",
+                     f"{np.median(errors):.1f}", f"{errors.max():.1f}"])
+    return f"{robot_name}:\n" + format_table(["part", "poses", "same cell", "median deg", "max deg"], rows)
+
+
+def run(out: Path, robots: tuple[str, ...] = DEMO_ROBOTS, stream: bool = True, seed: int = 7) -> int:
+    """Run the demo into folder `out`, printing each stage's result; returns an exit status."""
+    from .decode import decode
+    from .io import kinect_csv, read_capture, write_score
+    from .observe import encode
+    from .plan import plan
+    from .render.score_svg import score_svg
+    from .io.atomic import atomic_write_text
+    from .robot import RobotModel
+    from .synth import synthesize
+
+    out.mkdir(parents=True, exist_ok=True)
+    truth = wave_score()
+    write_score(truth, out / "performed.score.json")
+    capture_path = out / "capture.csv"
+    kinect_csv.write(synthesize(truth, noise_mm=10.0, seed=seed), capture_path)
+    score = encode(read_capture(capture_path))
+    score.meta["name"] = "wave_hello"
+    write_score(score, out / "score.json")
+    write_score(score, out / "score.labaneditor.json", "labaneditor")
+    atomic_write_text(out / "score.svg", score_svg(score, "wave hello (observed)"))
+    print(f"1. performed 'wave hello' -> {capture_path} ({len(read_capture(capture_path).times)} frames, 1 cm noise)")
+    print("2. observed score (paper method):")
+    print(score_table(score))
+
+    print("\n3. decoded on robots (QP under joint limits; 'same cell' = the robot's pose re-encodes to the target):")
+    trajectories = {}
+    for name in robots:
+        robot = RobotModel.load(name)
+        keyposes = decode(score, robot)
+        keyposes.save(out / f"{name}.keyposes.json")
+        print(error_table(name, keyposes))
+        result = plan(keyposes, robot.limits)
+        result.trajectory.save(out / f"{name}.trajectory.csv")
+        trajectories[name] = (robot, result)
+        late = sum(got - wanted for _, wanted, got in result.stretches)
+        print(f"   trajectory: {len(result.trajectory.times)} samples at 100 Hz, "
+              f"{len(result.stretches)} segments stretched by the limits (+{late:.2f} s)\n")
+
+    if stream and STREAM_ROBOT in trajectories:
+        from .servo import session
+
+        servo_map, limits = session.robot_servos(STREAM_ROBOT)
+        stats = session.stream(trajectories[STREAM_ROBOT][1].trajectory, servo_map, limits, "virtual", 100.0)
+        print(f"4. streamed to {STREAM_ROBOT} on the virtual servo bus:")
+        print(stats.report())
+    print(f"\nwritten to {out}/")
+    return 0
