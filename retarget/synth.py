@@ -58,10 +58,16 @@ def _slerp(a: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
     return out / np.linalg.norm(out, axis=1, keepdims=True)
 
 
-def _timeline(entries: list[Entry], times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For each time: index of the state left, index of the state approached, and min-jerk progress."""
-    starts = np.array([e.start for e in entries[1:]])
+def _timeline(entries: list[Entry], times: np.ndarray,
+              min_move_time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each time: index of the state left, index of the state approached, and min-jerk progress.
+
+    A movement the score gives less than min_move_time starts earlier (no earlier than the previous
+    state is reached): a person cannot jump between cells.
+    """
     ends = np.array([e.end for e in entries[1:]])
+    previous = np.array([e.end for e in entries[:-1]])
+    starts = np.maximum(previous, np.minimum([e.start for e in entries[1:]], ends - min_move_time))
     k = np.searchsorted(starts, times, side="right")  # movements begun so far
     if len(starts) == 0:
         zero = np.zeros(len(times), dtype=int)
@@ -72,28 +78,31 @@ def _timeline(entries: list[Entry], times: np.ndarray) -> tuple[np.ndarray, np.n
     return np.where(k == 0, 0, m), np.where(k == 0, 0, m + 1), u
 
 
-def _direction_track(entries: list[Entry], default: Symbol, times: np.ndarray) -> np.ndarray:
+def _direction_track(entries: list[Entry], default: Symbol, times: np.ndarray,
+                     min_move_time: float) -> np.ndarray:
     """[T, 3] chest-frame direction of one segment performing its column."""
+    entries = [e for e in entries if e.symbol is not None]
     if not entries:
         return np.tile(default.vector(), (len(times), 1))
     vectors = np.array([e.symbol.vector() for e in entries])
-    a, b, u = _timeline(entries, times)
+    a, b, u = _timeline(entries, times, min_move_time)
     return _slerp(vectors[a], vectors[b], u)
 
 
-def _rotation_track(entries: list[Entry], times: np.ndarray) -> np.ndarray:
+def _rotation_track(entries: list[Entry], times: np.ndarray, min_move_time: float) -> np.ndarray:
     """[T] torso rotation in radians performing the torso column."""
+    entries = [e for e in entries if e.rotation_deg is not None]
     if not entries:
         return np.zeros(len(times))
     values = np.radians([e.rotation_deg for e in entries])
-    a, b, u = _timeline(entries, times)
+    a, b, u = _timeline(entries, times, min_move_time)
     return values[a] + u * (values[b] - values[a])
 
 
-def pose(score: Score, times: np.ndarray) -> dict[str, np.ndarray]:
+def pose(score: Score, times: np.ndarray, min_move_time: float = 0.4) -> dict[str, np.ndarray]:
     """Noise-free joint positions [T, 3] in the chest frame of the skeleton performing the score."""
     T = len(times)
-    d = {part: _direction_track(score.parts.get(part, []), REST[part], times) for part in REST}
+    d = {part: _direction_track(score.parts.get(part, []), REST[part], times, min_move_time) for part in REST}
     joints: dict[str, np.ndarray] = {}
     for side, sign in (("left", 1.0), ("right", -1.0)):
         shoulder = np.tile([0.0, sign * SHOULDER_HALF_WIDTH, 0.0], (T, 1))
@@ -110,7 +119,7 @@ def pose(score: Score, times: np.ndarray) -> dict[str, np.ndarray]:
         joints[name] = np.tile(p, (T, 1))
     joints["head"] = joints["neck"] + LENGTHS["head"] * d["head"]
     # the torso turn rotates the upper body about the spine against the hips (+ = to the left)
-    r = _rotation_track(score.parts.get("torso", []), times)
+    r = _rotation_track(score.parts.get("torso", []), times, min_move_time)
     c, s = np.cos(r), np.sin(r)
     for name, p in joints.items():
         joints[name] = np.stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1], p[:, 2]], axis=1)
@@ -121,12 +130,17 @@ def pose(score: Score, times: np.ndarray) -> dict[str, np.ndarray]:
 
 def synthesize(score: Score, fps: float = 30.0, noise_mm: float = 5.0, drop: float = 0.02,
                inferred: float = 0.01, inferred_noise_mm: float | None = None, tail: float = 0.5,
-               seed: int | None = 0) -> Motion:
-    """A Kinect v2 capture of the skeleton performing `score`, with noise, dropped and inferred frames."""
+               min_move_time: float = 0.4, seed: int | None = 0) -> Motion:
+    """A Kinect v2 capture of the skeleton performing `score`, with noise, dropped and inferred frames.
+
+    noise_mm: Gaussian noise per coordinate; drop: share of frames dropped; inferred: chance per frame that
+    a distal joint starts a 3-8 frame inferred episode (confidence 0.5, inferred_noise_mm extra noise,
+    default 3 x noise_mm); tail: seconds held after the last state.
+    """
     rng = np.random.default_rng(seed)
     n = int(np.floor((score.duration + tail) * fps)) + 1
     times = np.arange(n) / fps
-    joints = pose(score, times)
+    joints = pose(score, times, min_move_time)
     body = np.stack([joints[j] for j in KINECT_JOINTS], axis=1)            # [T, 25, 3]
     sway = 0.01 * np.sin(2 * np.pi * 0.2 * times + rng.uniform(0, 2 * np.pi))[:, None, None]
     cam = body @ CAMERA_FROM_BODY.T + CAMERA_OFFSET + sway * np.array([1.0, 0.0, 0.3])
@@ -170,6 +184,8 @@ def _arm_ok(ua: np.ndarray, fa: np.ndarray, hand: np.ndarray | None, sign: float
     for v in (ua, fa):
         if sign * v[1] < -0.72 or (v[0] < -0.3 and v[2] > -0.5):  # not far across the body, behind only low
             return False
+    if sign * ua[1] < -0.3 and ua[0] < 0.3:  # the upper arm crosses the body only in front
+        return False
     if angle_deg(ua, fa) > 135.0 or (hand is not None and angle_deg(fa, hand) > 50.0):
         return False
     shoulder = np.array([0.0, sign * SHOULDER_HALF_WIDTH, 0.0])
@@ -214,7 +230,7 @@ def random_score(rng: np.random.Generator, beats: int = 8, parts: tuple[str, ...
         break
     columns = {p: [Entry(0.0, 0.0, rotation_deg=state[p]) if p == "torso" else Entry(0.0, 0.0, symbol=state[p])]
                for p in parts}
-    t = 0.0
+    t = rng.uniform(*hold_time)  # the initial state is held too
     for _ in range(beats):
         moving = [p for p in parts if rng.random() < move_probability] or [parts[rng.integers(len(parts))]]
         t_next = t

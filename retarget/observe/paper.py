@@ -38,7 +38,7 @@ class Params:
     frame_sigma: float = 0.05    # Gaussian smoothing of the trunk joints that make the body frame (s)
     hip_sigma: float = 0.3       # Gaussian smoothing of the hips, the torso rotation's reference (s)
     window: float = 0.2          # a stop's key frame is its largest E within +-window/2 (s)
-    merge: float = 0.07          # key frames of different parts this close merge to their mean frame (s)
+    merge: float = 0.05          # key frames of different parts this close merge to their mean frame (s)
     stop_speed: float = 0.2      # a stop's speed is at most this share of the movements' on both sides
     min_speed: float = 0.5       # a movement must also reach this speed (rad/s): a still part's noise is no movement
     min_angle: float = 15.0      # ... and turn the segment (or the torso) by this much (degrees)
@@ -161,20 +161,24 @@ def _timing(x: np.ndarray, raw: np.ndarray, weights: np.ndarray, speed: np.ndarr
     if len(at) < 2:
         return arrive, depart
     begin, finish = at[:-1], at[1:]
-    length = finish - begin + 1
-    seg = np.repeat(np.arange(len(length)), length)
-    starts = np.cumsum(length) - length
-    frames = np.repeat(begin, length) + np.arange(len(seg)) - np.repeat(starts, length)
-    a, b = anchors[:-1][seg], anchors[1:][seg]
-    prog, ok = _progress(raw[frames], a, b)
-    top = np.lexsort((-speed[frames], seg))[starts]              # each movement's fastest slot
+    length = (finish - begin + 1).astype(float)
+    # each movement's fastest slot
+    upto = speed[:at[-1] + 1]
+    top_speed = np.maximum.reduceat(upto, begin)
+    fastest = np.flatnonzero(upto == np.repeat(top_speed, np.diff(np.append(begin, len(upto)))))
+    top = fastest[np.searchsorted(fastest, begin)]
     amplitude = np.radians(_turn_deg(anchors[:-1], anchors[1:]))
-    duration = np.clip(1.875 * amplitude / np.maximum(speed[frames[top]] * dt, 1e-9), 2.0, length)
+    duration = np.clip(1.875 * amplitude / np.maximum(top_speed * dt, 1e-9), 2.0, length)
     # fit each movement on its own neighbourhood (a long hold adds nothing but work)
-    near = np.abs(frames - frames[top][seg]) <= np.maximum(1.5 * duration, 6.0)[seg]
-    counts = np.bincount(seg[near], minlength=len(length))
-    t0, span = _fit(np.clip(prog[near], -0.5, 1.5), weights[frames[near]], frames[near].astype(float),
-                    np.cumsum(counts) - counts, frames[top] - 0.5 * duration, duration, length.astype(float))
+    reach = np.ceil(np.maximum(1.25 * duration, 6.0)).astype(np.int64)
+    lo, hi = np.maximum(begin, top - reach), np.minimum(finish, top + reach)
+    size = hi - lo + 1
+    seg = np.repeat(np.arange(len(size)), size)
+    starts = np.cumsum(size) - size
+    frames = np.repeat(lo, size) + np.arange(len(seg)) - np.repeat(starts, size)
+    prog, ok = _progress(raw[frames], anchors[:-1][seg], anchors[1:][seg])
+    t0, span = _fit(np.clip(prog, -0.5, 1.5), weights[frames], frames.astype(float), starts,
+                    top - 0.5 * duration, duration, length)
     good = ok[starts]
     arrive[1:] = np.where(good, np.clip(t0 + span, begin, finish), at[1:])
     depart[:-1] = np.where(good, np.clip(t0, begin, finish), at[:-1])
@@ -187,35 +191,50 @@ _SYMMETRIC = np.array([[_PAIRS.index((min(i, k), max(i, k))) for k in range(4)] 
 
 
 def _fit(q: np.ndarray, w: np.ndarray, t: np.ndarray, starts: np.ndarray, t0: np.ndarray, span: np.ndarray,
-         length: np.ndarray, iterations: int = 10, damping: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+         length: np.ndarray, iterations: int = 15, damping: float = 0.01,
+         prior: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
     """Fit q ~ a + (b - a) minimum_jerk((t - t0) / span) per segment (all at once, Levenberg-Marquardt).
 
-    Segments are contiguous runs of the samples beginning at `starts`. The levels a, b are fitted too, so
-    that noise in the hold means does not shift the movement; returns (t0, span).
+    Segments are contiguous runs of the samples beginning at `starts`; each iterates until its step is
+    below 0.01 slot. The levels a, b are fitted too (held near 0 and 1), so that noise in the hold means
+    does not shift the movement; returns (t0, span).
     """
-    n = len(t0)
     sizes = np.diff(np.append(starts, len(t)))
-    theta = np.stack([t0, span, np.zeros(n), np.ones(n)], axis=1)
+    theta = np.stack([t0, span, np.zeros(len(t0)), np.ones(len(t0))], axis=1)
+    active = np.flatnonzero(sizes > 0)
+    flags = np.zeros(len(sizes), dtype=bool)
     for _ in range(iterations):
-        per = np.repeat(theta, sizes, axis=0)
-        u = (t - per[:, 0]) / per[:, 1]
+        if len(active) == 0:
+            break
+        flags[:] = False
+        flags[active] = True
+        rows = np.repeat(flags, sizes)
+        qa, wa, ta = q[rows], w[rows], t[rows]
+        sa = np.cumsum(sizes[active]) - sizes[active]
+        th = theta[active]
+        per = np.repeat(th, sizes[active], axis=0)
+        u = (ta - per[:, 0]) / per[:, 1]
         uc = np.clip(u, 0.0, 1.0)
         m = uc ** 3 * (10.0 - 15.0 * uc + 6.0 * uc * uc)
         amp = per[:, 3] - per[:, 2]
-        r = per[:, 2] + amp * m - q
+        r = per[:, 2] + amp * m - qa
         dm = np.where((u > 0.0) & (u < 1.0), 30.0 * uc ** 2 * (1.0 - uc) ** 2, 0.0) * amp / per[:, 1]
-        jac = np.empty((len(t), 4))
+        jac = np.empty((len(ta), 4))
         jac[:, 0], jac[:, 1], jac[:, 2], jac[:, 3] = -dm, -dm * uc, 1.0 - m, m
-        wj = jac * w[:, None]
-        pairs = np.add.reduceat(jac[:, _PAIR_I] * wj[:, _PAIR_K], starts, axis=0)
-        grad = np.add.reduceat(wj * r[:, None], starts, axis=0)
-        h = pairs[:, _SYMMETRIC]
+        wj = jac * wa[:, None]
+        h = np.add.reduceat(jac[:, _PAIR_I] * wj[:, _PAIR_K], sa, axis=0)[:, _SYMMETRIC]
+        grad = np.add.reduceat(wj * r[:, None], sa, axis=0)
+        # the levels are held near the hold means (0 and 1) by a prior worth `prior` samples each
+        h[:, 2, 2] += prior
+        h[:, 3, 3] += prior
+        grad[:, 2] += prior * th[:, 2]
+        grad[:, 3] += prior * (th[:, 3] - 1.0)
         h += damping * h * np.eye(4) + 1e-9 * np.eye(4)
         step = np.linalg.solve(h, grad[:, :, None])[:, :, 0]
-        theta -= step
-        theta[:, 1] = np.clip(theta[:, 1], 1.0, length)
-        if np.abs(step[:, :2]).max(initial=0.0) < 1e-3:
-            break
+        th -= step
+        th[:, 1] = np.clip(th[:, 1], 1.0, length[active])
+        theta[active] = th
+        active = active[np.abs(step[:, :2]).max(axis=1) >= 1e-2]
     return theta[:, 0], theta[:, 1]
 
 

@@ -1,0 +1,178 @@
+"""The paper's key-frame method on hand-made performances whose holds are known exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from retarget.errors import InputError
+from retarget.motion import KINECT_JOINTS, Motion
+from retarget.notation import Entry, Score, Symbol
+from retarget.observe import encode
+from retarget.observe.directions import part_tracks
+from retarget.synth import CAMERA_FROM_BODY, CAMERA_OFFSET, pose
+
+FPS = 30.0
+S = Symbol
+
+
+def performed(columns: dict[str, list[Entry]], duration: float, fps: float = FPS) -> Motion:
+    """A noise-free Kinect-like capture of a hand-made score (camera coordinates, y up)."""
+    times = np.arange(int(round(duration * fps)) + 1) / fps
+    joints = pose(Score(parts=columns), times)
+    body = np.stack([joints[j] for j in KINECT_JOINTS], axis=1)
+    return Motion(positions=body @ CAMERA_FROM_BODY.T + CAMERA_OFFSET, times=times, joints=list(KINECT_JOINTS))
+
+
+def ends(score: Score, part: str) -> list[float]:
+    """Times at which a part reaches each of its states."""
+    return [e.end for e in score.parts[part]]
+
+
+def test_still_performer_gives_one_state_per_part():
+    score = encode(performed({}, 3.0))
+    assert set(score.parts) == {"right_upper_arm", "right_forearm", "right_hand", "left_upper_arm",
+                                "left_forearm", "left_hand", "head", "torso"}
+    for part, entries in score.parts.items():
+        assert len(entries) == 1 and entries[0].end == 0.0
+    assert score.parts["right_upper_arm"][0].symbol == S("place", "low")
+    assert score.parts["head"][0].symbol == S("place", "high")
+    assert score.parts["torso"][0].rotation_deg == 0.0
+
+
+def test_one_movement_gives_its_state_and_when_it_was_reached():
+    column = [Entry(0.0, 0.0, S("place", "low")), Entry(1.0, 1.6, S("right", "middle"))]
+    score = encode(performed({"right_upper_arm": column}, 3.0))
+    entries = score.parts["right_upper_arm"]
+    assert [e.symbol for e in entries] == [S("place", "low"), S("right", "middle")]
+    assert entries[1].end == pytest.approx(1.6, abs=0.5 / FPS)
+    assert entries[1].start == pytest.approx(1.0, abs=0.5 / FPS)
+    # the forearm is in the same place/low the whole time: one state
+    assert [e.symbol for e in score.parts["right_forearm"]] == [S("place", "low")]
+
+
+def test_brief_stop_without_hold_is_a_key_frame():
+    # up and straight back: the only stop at forward/middle lasts no time at all
+    column = [Entry(0.0, 0.0, S("place", "low")), Entry(0.5, 1.2, S("forward", "middle")),
+              Entry(1.2, 1.9, S("place", "low"))]
+    score = encode(performed({"left_upper_arm": column}, 3.0))
+    entries = score.parts["left_upper_arm"]
+    assert [e.symbol for e in entries] == [S("place", "low"), S("forward", "middle"), S("place", "low")]
+    assert ends(score, "left_upper_arm")[1:] == pytest.approx([1.2, 1.9], abs=1.0 / FPS)
+
+
+def test_each_part_has_its_own_timeline():
+    score = encode(performed({
+        "right_upper_arm": [Entry(0, 0, S("place", "low")), Entry(0.4, 1.0, S("forward", "middle"))],
+        "left_forearm": [Entry(0, 0, S("place", "low")), Entry(1.5, 2.2, S("left", "high"))],
+    }, 3.0))
+    assert ends(score, "right_upper_arm")[1] == pytest.approx(1.0, abs=1.0 / FPS)
+    assert ends(score, "left_forearm")[1] == pytest.approx(2.2, abs=1.0 / FPS)
+    assert len(score.parts["left_upper_arm"]) == 1
+
+
+def test_near_simultaneous_stops_merge_to_their_mean():
+    columns = {"right_upper_arm": [Entry(0, 0, S("place", "low")), Entry(0.5, 1.2, S("right", "middle"))],
+               "left_upper_arm": [Entry(0, 0, S("place", "low")), Entry(0.5, 1.25, S("left", "middle"))]}
+    merged = encode(performed(columns, 2.5))
+    apart = encode(performed(columns, 2.5), merge=0.0)
+    r, l = ends(apart, "right_upper_arm")[1], ends(apart, "left_upper_arm")[1]
+    assert l - r == pytest.approx(0.05, abs=0.5 / FPS)
+    assert ends(merged, "right_upper_arm")[1] == ends(merged, "left_upper_arm")[1] == pytest.approx((r + l) / 2)
+    far = encode(performed(columns, 2.5), merge=0.02)
+    assert ends(far, "right_upper_arm")[1] != ends(far, "left_upper_arm")[1]
+
+
+def test_parameters_are_keywords_recorded_in_meta():
+    motion = performed({"right_forearm": [Entry(0, 0, S("place", "low")), Entry(0.5, 1.1, S("forward", "low"))]},
+                       2.0)
+    score = encode(motion, sigma=0.08, min_angle=20.0)
+    assert score.meta["method"] == "paper"
+    assert score.meta["params"]["sigma"] == 0.08 and score.meta["params"]["min_angle"] == 20.0
+    assert score.meta["fps"] == pytest.approx(FPS, rel=1e-3)
+    # forward/low is 45 degrees from place/low: a min_angle above that hides the movement
+    assert len(encode(motion, min_angle=50.0).parts["right_forearm"]) == 1
+    with pytest.raises(InputError, match="unknown parameter"):
+        encode(motion, smoothing=1.0)
+
+
+def test_dropped_and_low_confidence_frames_change_nothing():
+    columns = {"right_upper_arm": [Entry(0, 0, S("place", "low")), Entry(0.6, 1.3, S("right_forward", "high")),
+                                   Entry(1.8, 2.4, S("right", "low"))]}
+    full = performed(columns, 3.5)
+    reference = encode(full)
+    rng = np.random.default_rng(3)
+    keep = np.sort(rng.choice(full.n_frames, int(0.85 * full.n_frames), replace=False))
+    keep[0], keep[-1] = 0, full.n_frames - 1
+    gappy = Motion(positions=full.positions[keep], times=full.times[keep], joints=full.joints)
+    bad = full.positions.copy()
+    conf = np.ones((full.n_frames, len(KINECT_JOINTS)))
+    elbow = KINECT_JOINTS.index("elbow_right")
+    bad[40:46, elbow] += 0.3          # a wild elbow while the tracker says it is not tracked
+    conf[40:46, elbow] = 0.0
+    lost = Motion(positions=bad, times=full.times, joints=full.joints, confidence=conf)
+    for other in (encode(gappy), encode(lost)):
+        assert [e.symbol for e in other.parts["right_upper_arm"]] == \
+            [e.symbol for e in reference.parts["right_upper_arm"]]
+        assert ends(other, "right_upper_arm") == pytest.approx(ends(reference, "right_upper_arm"), abs=1.0 / FPS)
+
+
+def test_any_up_axis_and_camera_placement():
+    columns = {"left_upper_arm": [Entry(0, 0, S("place", "low")), Entry(0.5, 1.2, S("left_forward", "high"))],
+               "torso": [Entry(0, 0, rotation_deg=0.0), Entry(0.4, 1.0, rotation_deg=30.0)]}
+    kinect = performed(columns, 2.0)
+    # a z-up source (as many BVH files are), turned 70 degrees and moved away
+    a = np.radians(70)
+    to_z_up = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+    turn = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    z_up = Motion(positions=kinect.positions @ (turn @ to_z_up).T + [3.0, -1.0, 0.5], times=kinect.times,
+                  joints=kinect.joints, up_axis="z")
+    first, second = encode(kinect), encode(z_up)
+    for part in first.parts:
+        assert first.states(part) == second.states(part)
+    assert first.states("torso") == [0.0, 30.0]
+
+
+def test_torso_rotation_sign_is_positive_to_the_left():
+    motion = performed({"torso": [Entry(0, 0, rotation_deg=25.0)]}, 0.5)
+    assert part_tracks(motion).rotation_deg == pytest.approx(25.0, abs=1e-6)
+
+
+def test_hand_only_where_the_capture_has_hand_tips():
+    full = performed({}, 1.0)
+    keep = [i for i, j in enumerate(full.joints) if not j.startswith("hand_tip")]
+    motion = Motion(positions=full.positions[:, keep], times=full.times, joints=[full.joints[i] for i in keep])
+    score = encode(motion)
+    assert "right_hand" not in score.parts and "left_hand" not in score.parts
+    assert "right_forearm" in score.parts
+
+
+def test_arms_never_tracked_is_an_input_error():
+    motion = performed({}, 1.0)
+    conf = np.ones_like(motion.confidence)
+    for j in ("elbow_left", "elbow_right", "wrist_left", "wrist_right"):
+        conf[:, KINECT_JOINTS.index(j)] = 0.0
+    with pytest.raises(InputError, match="arms are never tracked"):
+        encode(Motion(positions=motion.positions, times=motion.times, joints=motion.joints, confidence=conf))
+
+
+def test_unknown_method_is_an_input_error():
+    with pytest.raises(InputError, match="unknown method"):
+        encode(performed({}, 0.5), method="magic")
+
+
+def test_real_captures_encode(shared_data):
+    from retarget.io import read_capture
+
+    for path in sorted((shared_data / "labanotationsuite" / "kinect").glob("*.csv")):
+        motion = read_capture(path)
+        score = encode(motion)
+        assert score.meta["source"] == str(path)
+        for part, entries in score.parts.items():
+            times = [e.end for e in entries]
+            assert times == sorted(times) and 0.0 <= times[0] and times[-1] <= motion.duration + 1e-9
+            assert all(e.start <= e.end + 1e-9 for e in entries)
+            states = score.states(part)
+            assert all(a != b for a, b in zip(states, states[1:]))
+        # every gesture in this set moves at least one arm
+        assert max(len(score.parts[p]) for p in ("right_forearm", "left_forearm")) >= 2
