@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -548,3 +549,39 @@ def test_rig_without_hands_uses_the_forearm_end_site(tmp_path):
     assert rig(m, "wrist_left") == ["LeftForeArm/End Site"] and rig(m, "elbow_left") == ["LeftForeArm"]
     assert rig(m, "shoulder_left") == ["LeftLowArmBone"]
     assert m.joint("wrist_right")[0] == pytest.approx([-0.91, 0.4, 0.0])
+
+
+# ---------------------------------------------------------------------------------------------------
+# The command line
+
+
+def test_cli_encode_real_bvh(shared_data, capsys):
+    from retarget.cli import main
+
+    assert main(["encode", str(shared_data / REAL)]) == 0
+    score = json.loads(capsys.readouterr().out)
+    assert score["format"] == "retarget.score"
+    assert score["parts"]["left_upper_arm"] and score["parts"]["right_forearm"]
+
+
+def test_cli_encode_with_joint_map_and_bad_bvh(tmp_path, capsys):
+    from retarget.cli import main
+
+    names = ["Torso", "A1", "A2", "A3", "A4", "B1", "B2", "B3", "B4"]
+    capture = tmp_path / "odd.bvh"
+    capture.write_text(_chain_text(names))
+    assert main(["encode", str(capture)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("retarget: error: ") and "--joint-map" in err[0]
+    joint_map = tmp_path / "map.json"
+    joint_map.write_text(json.dumps({"A2": "shoulder_left", "A3": "elbow_left", "A4": "wrist_left",
+                                     "B2": "shoulder_right", "B3": "elbow_right", "B4": "wrist_right",
+                                     "A1": "spine_shoulder", "B1": "spine_shoulder"}))
+    out = tmp_path / "score.json"
+    assert main(["encode", str(capture), "--joint-map", str(joint_map), "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["format"] == "retarget.score"
+    capture.write_text(GOOD.replace("Zrotation", "Qrotation", 1))
+    assert main(["encode", str(capture), "-o", str(tmp_path / "never.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Qrotation" in err[0] and "line 5" in err[0]
+    assert not (tmp_path / "never.json").exists()
