@@ -1,0 +1,87 @@
+"""Encode speed: median time per method on the 4 shared Kinect captures, and the paper method on long captures.
+
+Each capture is read once; each (capture, method) is encoded --repeats times in this one process and the
+median is reported. Then a synthetic one-hour capture (108,000 frames at 30 fps, 10 mm noise, inferred
+episodes) is encoded with the paper method (target: under 2 s), together with its first 10, 20 and
+30 minutes to show the growth with length.
+
+    /work/venv/bin/python problems/encode_speed.py [--repeats 20] [--long-repeats 3] [--minutes 60]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from retarget.io import read_capture
+from retarget.motion import Motion
+from retarget.observe import METHODS, encode
+from retarget.synth import random_score, synthesize
+
+KINECT = Path(__file__).resolve().parents[2] / "shared" / "data" / "labanotationsuite" / "kinect"
+
+
+def median_time(motion: Motion, method: str, repeats: int) -> float:
+    """Median wall time of encoding `motion` with `method`, over `repeats` runs."""
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        encode(motion, method)
+        times.append(time.perf_counter() - started)
+    return float(np.median(times))
+
+
+def long_capture(minutes: float, seed: int = 1) -> Motion:
+    """A synthetic capture of exactly minutes x 60 x 30 frames (no dropped frames, so the count is exact)."""
+    frames = int(round(minutes * 60 * 30))
+    score = random_score(np.random.default_rng(seed), beats=int(minutes * 60 / 0.8) + 10)
+    tail = max(0.0, (frames - 1) / 30.0 - score.duration) + 0.01  # hold the last state if the score is short
+    return _head(synthesize(score, noise_mm=10.0, drop=0.0, seed=seed, tail=tail), frames)
+
+
+def _head(motion: Motion, frames: int) -> Motion:
+    """The first `frames` frames of a capture."""
+    return Motion(positions=motion.positions[:frames], times=motion.times[:frames], joints=motion.joints,
+                  confidence=motion.confidence[:frames], up_axis=motion.up_axis, source=motion.source)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Time the encoders and print a table."""
+    ap = argparse.ArgumentParser(prog="encode_speed", description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=20, help="runs per shared capture and method")
+    ap.add_argument("--long-repeats", type=int, default=3, help="runs per long synthetic capture")
+    ap.add_argument("--minutes", type=float, default=60.0, help="length of the long capture")
+    args = ap.parse_args(argv)
+    captures = sorted(KINECT.glob("*.csv"))
+    if captures:
+        print(f"shared Kinect captures: median of {args.repeats} runs (ms)")
+        print(f"{'capture':<26} {'frames':>6} " + " ".join(f"{m:>9}" for m in METHODS))
+        for path in captures:
+            motion = read_capture(path)
+            encode(motion)  # warm up imports and caches
+            cells = []
+            for method in METHODS:
+                try:
+                    cells.append(f"{1e3 * median_time(motion, method, args.repeats):>9.1f}")
+                except Exception as exc:  # a mode that cannot encode this capture is reported, not fatal
+                    cells.append(f"{type(exc).__name__:>9}")
+            print(f"{path.name:<26} {motion.n_frames:>6} " + " ".join(cells))
+    else:
+        print(f"shared captures not found at {KINECT}; skipping them")
+    started = time.perf_counter()
+    full = long_capture(args.minutes)
+    print(f"\npaper method on a synthetic capture ({time.perf_counter() - started:.1f} s to make it): "
+          f"median of {args.long_repeats} runs")
+    print(f"{'minutes':>8} {'frames':>8} {'seconds':>8} {'us/frame':>9}")
+    for minutes in sorted({args.minutes / 6, args.minutes / 3, args.minutes / 2, args.minutes}):
+        motion = _head(full, int(round(minutes * 60 * 30)))
+        seconds = median_time(motion, "paper", args.long_repeats)
+        print(f"{minutes:>8.0f} {motion.n_frames:>8} {seconds:>8.2f} {1e6 * seconds / motion.n_frames:>9.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
