@@ -1,14 +1,18 @@
-"""The paper's key-frame method (Ikeuchi et al.): each part's brief stops, found from its own energy E = Ea - Es.
+"""The paper's key-frame method (Ikeuchi et al.): each body part's brief stops, on its own timeline.
 
-Each part's track (its segment's end point on the unit sphere of the body frame, or the torso's rotation
-angle) is put on a uniform time grid from the real timestamps (dropped frames and low-confidence frames
-carry no weight), smoothed with a normalised Gaussian, and its speed and acceleration magnitudes are
-normalised to (0, 1). At a brief stop the speed is near 0 while the acceleration is high, so E is
-largest there (the paper's text says "local minimum"; the stops are what it means). Key frames are the
-local maxima of E where the part is nearly still; candidates with no real movement between them are one
-stop. Each stop's hold (arrival to departure) is found from the speed of the movements on either side,
-its state is the hold-averaged direction's cell, and stops of several parts close in time merge to their
-mean frame.
+Per part, its track (the segment's end point on the unit sphere of the body frame, or the torso's rotation
+angle) is put on a uniform grid by the real timestamps (dropped and low-confidence frames carry no weight)
+and smoothed with a normalised Gaussian. Its speed and acceleration magnitudes, each normalised to (0, 1),
+give the paper's energy E = Ea - Es, which is largest at a brief stop: speed near 0, acceleration high (the
+paper's text says "local minimum"; LabanEditor takes the peaks; the stops are what is meant).
+
+1. Stops: valleys of the speed at most `stop_speed` times the lower of the movements on either side (which
+   must reach `min_speed` and turn the part by `min_angle`); each stop's key frame is its E peak.
+2. Holds: each movement between two stops is fitted with a minimum-jerk (bell-shaped) progress curve, so
+   the time the part reaches its state (an Entry's end) and leaves it (the next Entry's start) come out to
+   a fraction of a frame even with noise.
+3. States: the hold-averaged direction's cell (torso: rotation rounded to `rotation_step`), consecutive
+   equal states collapsed; key frames of several parts within `merge` seconds move to their mean.
 """
 
 from __future__ import annotations
@@ -65,9 +69,8 @@ class _Grid:
 
 @dataclass
 class _Stops:
-    """One part's stops: key-frame slot, arrival and departure (fractional slots), hold-averaged state."""
+    """One part's stops: arrival and departure (fractional slots) and the hold-averaged state."""
 
-    key: np.ndarray
     arrive: np.ndarray
     depart: np.ndarray
     state: np.ndarray  # [S, d] mean raw track value over each hold
@@ -146,7 +149,7 @@ def _progress(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, 
     return angle / np.where(ok, omega, 1.0), ok
 
 
-def _timing(x: np.ndarray, raw: np.ndarray, weights: np.ndarray, speed: np.ndarray, anchors: np.ndarray,
+def _timing(raw: np.ndarray, weights: np.ndarray, speed: np.ndarray, anchors: np.ndarray,
             at: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Arrival and departure (fractional slots) of each stop, from a bell-shaped fit of each movement.
 
@@ -157,7 +160,7 @@ def _timing(x: np.ndarray, raw: np.ndarray, weights: np.ndarray, speed: np.ndarr
     (the same state) keep their valley slot.
     """
     arrive, depart = at.astype(float), at.astype(float)
-    depart[-1] = len(x) - 1
+    depart[-1] = len(raw) - 1
     if len(at) < 2:
         return arrive, depart
     begin, finish = at[:-1], at[1:]
@@ -270,9 +273,9 @@ def _stops(sums: np.ndarray, weights: np.ndarray, grid: _Grid, p: Params) -> _St
     # a stop that has not turned at least min_angle from the one before is the same stop (noise in a hold)
     keep = np.concatenate([[True], _turn_deg(anchors[:-1], anchors[1:]) >= p.min_angle])
     at, key, anchors = at[keep], key[keep], anchors[keep]
-    arrive, depart = _timing(x, raw, weights, speed, anchors, at, grid.dt)
+    arrive, depart = _timing(raw, weights, speed, anchors, at, grid.dt)
     state = _hold_means(sums, weights, *_hold_slots(arrive, depart, key, n), x, key)
-    return _Stops(key=key, arrive=arrive, depart=depart, state=state)
+    return _Stops(arrive=arrive, depart=depart, state=state)
 
 
 def _entries(stops: _Stops, dt: float, rotation_step: float | None) -> tuple[list[Entry], list[float]]:
