@@ -18,15 +18,13 @@ class PartTracks:
 
     directions: part -> [T, 3] unit segment directions in the body frame (x forward, y left, z up);
     rotation_deg: [T] torso rotation (shoulder line against hip line about up, + = to the left),
-    None where the capture has no hips; confidence: part (including "torso") -> [T] in [0, 1];
-    lengths: part -> median segment length in metres.
+    None where the capture has no hips; confidence: part (including "torso") -> [T] in [0, 1].
     """
 
     times: np.ndarray
     directions: dict[str, np.ndarray]
     rotation_deg: np.ndarray | None
     confidence: dict[str, np.ndarray]
-    lengths: dict[str, float]
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -49,8 +47,8 @@ def _steady(motion: Motion, joint: str, sigma_frames: float) -> np.ndarray:
     return np.where(den > 1e-6, num / np.where(den > 1e-6, den, 1.0), p)
 
 
-def _frames(motion: Motion, sigma_frames: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Body frames (origin [T,3], R [T,3,3]) and which frames have a valid one."""
+def _frames(motion: Motion, sigma_frames: float) -> tuple[np.ndarray, np.ndarray]:
+    """Body-frame rotations R [T,3,3] (columns x forward, y left, z up) and which frames have a valid one."""
     top = "spine_shoulder" if motion.has("spine_shoulder") else "neck"
     sl, sr = _steady(motion, "shoulder_left", sigma_frames), _steady(motion, "shoulder_right", sigma_frames)
     base, spine_top = _steady(motion, "spine_base", sigma_frames), _steady(motion, top, sigma_frames)
@@ -61,9 +59,9 @@ def _frames(motion: Motion, sigma_frames: float) -> tuple[np.ndarray, np.ndarray
     ok = finite & (np.linalg.norm(y, axis=1) > 1e-6) & (np.linalg.norm(np.cross(y, up), axis=1) > 1e-9)
     y_fill, z_fill = np.array([[0.0, 1.0, 0.0]]), np.array([[0.0, 0.0, 1.0]])
     # Frames without a valid body frame get an identity placeholder; their confidence is zeroed.
-    origin, rot = body_frames(np.where(ok[:, None], sl, y_fill), np.where(ok[:, None], sr, -y_fill),
+    _, rot = body_frames(np.where(ok[:, None], sl, y_fill), np.where(ok[:, None], sr, -y_fill),
                               np.where(ok[:, None], base, 0.0), np.where(ok[:, None], spine_top, z_fill))
-    return origin, rot, ok
+    return rot, ok
 
 
 def part_tracks(motion: Motion, frame_sigma: float = 0.0, hip_sigma: float = 0.0) -> PartTracks:
@@ -76,13 +74,12 @@ def part_tracks(motion: Motion, frame_sigma: float = 0.0, hip_sigma: float = 0.0
         raise InputError("capture has no frames", path=motion.source or None)
     steps = np.diff(motion.times)
     dt = float(np.median(steps[steps > 0])) if (steps > 0).any() else 1.0 / 30.0
-    _, rot, frame_ok = _frames(motion, frame_sigma / dt)
+    rot, frame_ok = _frames(motion, frame_sigma / dt)
     conf = np.where(np.isfinite(motion.confidence), motion.confidence, 0.0)
     frame_conf = np.minimum(conf[:, motion.index("shoulder_left")], conf[:, motion.index("shoulder_right")])
     frame_conf = np.where(frame_ok, frame_conf, 0.0)
     directions: dict[str, np.ndarray] = {}
     confidence: dict[str, np.ndarray] = {}
-    lengths: dict[str, float] = {}
     for part, (parent, child) in SEGMENTS.items():
         if not (motion.has(parent) and motion.has(child)):
             continue
@@ -92,8 +89,6 @@ def part_tracks(motion: Motion, frame_sigma: float = 0.0, hip_sigma: float = 0.0
         directions[part] = np.einsum("tji,tj->ti", rot, unit_world)
         c = np.minimum(conf[:, motion.index(parent)], conf[:, motion.index(child)])
         confidence[part] = np.where(ok, np.minimum(c, frame_conf), 0.0)
-        norms = np.linalg.norm(seg, axis=1)
-        lengths[part] = float(np.median(norms[ok])) if ok.any() else 0.0
     rotation = None
     if motion.has("hip_left") and motion.has("hip_right"):
         hip_line = _steady(motion, "hip_left", hip_sigma / dt) - _steady(motion, "hip_right", hip_sigma / dt)
@@ -105,4 +100,4 @@ def part_tracks(motion: Motion, frame_sigma: float = 0.0, hip_sigma: float = 0.0
         c = np.minimum(conf[:, motion.index("hip_left")], conf[:, motion.index("hip_right")])
         confidence["torso"] = np.where(hip_ok, np.minimum(c, frame_conf), 0.0)
     return PartTracks(times=motion.times.copy(), directions=directions, rotation_deg=rotation,
-                      confidence=confidence, lengths=lengths)
+                      confidence=confidence)
