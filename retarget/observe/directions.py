@@ -18,13 +18,15 @@ class PartTracks:
 
     directions: part -> [T, 3] unit segment directions in the body frame (x forward, y left, z up);
     rotation_deg: [T] torso rotation (shoulder line against hip line about up, + = to the left),
-    None where the capture has no hips; confidence: part (including "torso") -> [T] in [0, 1].
+    None where the capture has no hips; confidence: part (including "torso") -> [T] in [0, 1];
+    lengths: part -> median segment length in metres.
     """
 
     times: np.ndarray
     directions: dict[str, np.ndarray]
     rotation_deg: np.ndarray | None
     confidence: dict[str, np.ndarray]
+    lengths: dict[str, float]
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -80,6 +82,7 @@ def part_tracks(motion: Motion, frame_sigma: float = 0.0, hip_sigma: float = 0.0
     frame_conf = np.where(frame_ok, frame_conf, 0.0)
     directions: dict[str, np.ndarray] = {}
     confidence: dict[str, np.ndarray] = {}
+    lengths: dict[str, float] = {}
     for part, (parent, child) in SEGMENTS.items():
         if not (motion.has(parent) and motion.has(child)):
             continue
@@ -89,6 +92,7 @@ def part_tracks(motion: Motion, frame_sigma: float = 0.0, hip_sigma: float = 0.0
         directions[part] = np.einsum("tji,tj->ti", rot, unit_world)
         c = np.minimum(conf[:, motion.index(parent)], conf[:, motion.index(child)])
         confidence[part] = np.where(ok, np.minimum(c, frame_conf), 0.0)
+        lengths[part] = float(np.median(np.linalg.norm(seg[ok], axis=1))) if ok.any() else 0.0
     rotation = None
     if motion.has("hip_left") and motion.has("hip_right"):
         hip_line = _steady(motion, "hip_left", hip_sigma / dt) - _steady(motion, "hip_right", hip_sigma / dt)
@@ -100,4 +104,4 @@ def part_tracks(motion: Motion, frame_sigma: float = 0.0, hip_sigma: float = 0.0
         c = np.minimum(conf[:, motion.index("hip_left")], conf[:, motion.index("hip_right")])
         confidence["torso"] = np.where(hip_ok, np.minimum(c, frame_conf), 0.0)
     return PartTracks(times=motion.times.copy(), directions=directions, rotation_deg=rotation,
-                      confidence=confidence)
+                      confidence=confidence, lengths=lengths)
