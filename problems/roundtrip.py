@@ -53,15 +53,19 @@ def main(argv: list[str] | None = None) -> int:
     total = np.zeros(3, dtype=int)
     every = []
     for part in PARTS:
-        matched, true, seen = counts[part]
         e = np.concatenate(errors[part]) if errors[part] else np.zeros(0)
         every.append(e)
         total += counts[part]
-        print(f"{part:<16} {true:>7} {matched:>8} {seen - matched:>6} {matched / max(true, seen, 1):>8.2%}   {_stats(e)}")
-    e = np.concatenate(every)
-    matched, true, seen = total
-    print(f"{'all':<16} {true:>7} {matched:>8} {seen - matched:>6} {matched / max(true, seen, 1):>8.2%}   {_stats(e)}")
+        print(_row(part, counts[part], e))
+    print(_row("all", total, np.concatenate(every)))
     return 0
+
+
+def _row(name: str, count: np.ndarray, e: np.ndarray) -> str:
+    """One table row: states, matched, extra, agreement, key-frame error statistics."""
+    matched, true, seen = (int(c) for c in count)
+    return (f"{name:<16} {true:>7} {matched:>8} {seen - matched:>6} {matched / max(true, seen, 1):>8.2%}   "
+            f"{_stats(e)}")
 
 
 def _stats(e: np.ndarray) -> str:
