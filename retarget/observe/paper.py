@@ -234,11 +234,18 @@ def _fit(q: np.ndarray, w: np.ndarray, t: np.ndarray, starts: np.ndarray, t0: np
         grad[:, 3] += prior * (th[:, 3] - 1.0)
         h += damping * h * np.eye(4) + 1e-9 * np.eye(4)
         step = np.linalg.solve(h, grad[:, :, None])[:, :, 0]
+        # a trust region: times move by at most a third of the duration, levels by 0.3 per step
+        limit = np.maximum(th[:, 1:2] / 3.0, 1.0)
+        step[:, :2] = np.clip(step[:, :2], -limit, limit)
+        step[:, 2:] = np.clip(step[:, 2:], -0.3, 0.3)
         th -= step
         th[:, 1] = np.clip(th[:, 1], 1.0, length[active])
         theta[active] = th
         active = active[np.abs(step[:, :2]).max(axis=1) >= 1e-2]
-    return theta[:, 0], theta[:, 1]
+    # a movement the curve does not describe (not one bell-shaped stroke) keeps the first estimate
+    sane = np.isfinite(theta).all(axis=1) & (np.abs(theta[:, 3] - theta[:, 2] - 1.0) < 0.5) \
+        & (theta[:, 1] >= np.maximum(2.0, 0.25 * span)) & (np.abs(theta[:, 0] - t0) < np.maximum(span, theta[:, 1]))
+    return np.where(sane, theta[:, 0], t0), np.where(sane, theta[:, 1], span)
 
 
 def _turn_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
