@@ -299,7 +299,9 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(0)
     for name in names:
         robot = RobotModel.load(name)
-        decoder = Decoder(robot, solver=args.solver)
+        t0 = time.perf_counter()
+        decoder = Decoder(robot, solver=args.solver).prepare()
+        t_setup = time.perf_counter() - t0
         collider = decoder.collision
         sides = [s for s in ("left", "right") if all(f"{s}_{p}" in robot.parts for p in ARM_PARTS)]
         t0 = time.perf_counter()
@@ -308,11 +310,13 @@ def main(argv: list[str] | None = None) -> int:
         library = library_targets(robot)
         pairs = {s: pair_targets(robot, s) for s in sides}
         print(f"{name}: {robot.dof} DOF, parts {', '.join(robot.parts)}, solver {decoder.solver}, "
-              f"{len(collider.pairs) if collider else 0} collision pairs; reachable pairs "
+              f"{len(collider.pairs) if collider else 0} collision pairs, decoder set-up {t_setup:.2f} s; reachable pairs "
               f"{', '.join(f'{s} {len(reach[s])}/676' for s in sides)} ({args.samples} samples/arm, {t_reach:.0f} s)")
         methods = {"qp": lambda tg, q, y, own: decoder.solve(tg, q, y, cells=own).q}
         if name in placo_on:
+            t0 = time.perf_counter()
             baseline = PlacoSolver(robot, decoder.yaw_sign)
+            print(f"{name}: placo set-up {time.perf_counter() - t0:.2f} s")
             methods["placo"] = lambda tg, q, y, own: baseline.solve(tg, q, y)
         for method, tally in run(robot, methods, collider, library, pairs, reach).items():
             for line in summary(name, method, tally):

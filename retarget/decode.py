@@ -20,7 +20,8 @@ from .robot import RobotModel
 
 log = logging.getLogger(__name__)
 
-# Preferred QP solvers, fastest first on the decode benchmark (problems/decode_bench.py); the first installed wins.
+# Preferred QP solvers, fastest first as measured on the decoder's QPs (g1, 15 variables, bounds; see the
+# report of problems/decode_bench.py's author): daqp, quadprog, proxqp, clarabel, osqp. The first installed wins.
 SOLVER_PREFERENCE = ("daqp", "quadprog", "proxqp", "clarabel", "osqp")
 # A part the score lacks follows its neighbour (concatenation): hand -> forearm -> upper arm.
 NEIGHBOUR = {"right_hand": "right_forearm", "left_hand": "left_forearm",
@@ -104,13 +105,14 @@ class Solution:
 
 
 class Decoder:
-    """Gauss-Newton on the direction tasks of DESIGN.md, one bounded QP per step, trust-region step rule."""
+    """Gauss-Newton on the direction tasks of DESIGN.md: one bounded QP per step (trust radius, joint limits,
+    collision and cell rows), backtracking until the actual decrease matches the model's."""
 
     def __init__(self, robot: RobotModel, *, solver: str | None = None, rest_weight: float = 1e-3,
                  damping: float = 1e-4, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 2e-5,
                  rtol: float = 1e-6, stall: float = 1e-4,
                  trust_radius: float = 0.6, collision: bool = True, margin: float = 0.01,
-                 activation: float = 0.04, seed_samples: int = 6000, seeds_per_cell: int = 2) -> None:
+                 activation: float = 0.04, seed_samples: int = 6000, seeds_per_cell: int = 4) -> None:
         self.robot = robot
         self.seed_samples = seed_samples
         self.seeds_per_cell = seeds_per_cell
@@ -289,7 +291,7 @@ class Decoder:
         dirs = self.robot.segment_directions(sol.q)
         current = sum(2.0 - 2.0 * float(dirs[p] @ g) for p, g in zip(parts, goal))
         cost = 2.0 * len(parts) - 2.0 * np.einsum("nkj,kj->n", vecs, goal)
-        nearest = [qs[i] for i in np.argsort(cost)[:self.seeds_per_cell] if cost[i] < current - 1e-3]
+        nearest = [qs[i] for i in np.argsort(cost)[:2] if cost[i] < current - 1e-3]
         starts = [(q, True) for q in table.get(key, [])] + [(q, False) for q in nearest]
         best = sol
         for seed, in_cells in starts:
@@ -304,6 +306,12 @@ class Decoder:
                 if trial.cost < best.cost - 1e-6:
                     best = trial
         return best
+
+    def prepare(self) -> "Decoder":
+        """Build the per-arm tables of sampled starts now (else on the first key pose that needs one)."""
+        for side in self.arms:
+            self._seeds(side)
+        return self
 
     def _seeds(self, side: str) -> dict[tuple[int, ...], list[np.ndarray]]:
         """Sampled configurations of one arm, binned by the cells of its upper arm and forearm (built on first use)."""
