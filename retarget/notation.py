@@ -112,6 +112,22 @@ SEGMENTS: dict[str, tuple[str, str]] = {
     "head": ("neck", "head"),
 }
 ROTATION_PARTS: tuple[str, ...] = ("torso",)
+
+# The head's symbol is where the face looks (as LabanEditor and the gesture library write it: an upright
+# head is forward/middle), not the neck->head segment. A skeleton shows only that segment, so its
+# direction is turned 90 degrees forward about the body's left axis: upright -> forward, bent forward ->
+# looking down, tilted back -> looking up. (A turn of the head about its own axis is not observable.)
+GAZE_FROM_HEAD_SEGMENT = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+
+
+def head_gaze(segment: np.ndarray) -> np.ndarray:
+    """Gaze directions [..., 3] of body-frame neck->head segment directions [..., 3]."""
+    return np.asarray(segment) @ GAZE_FROM_HEAD_SEGMENT.T
+
+
+def head_segment(gaze: np.ndarray) -> np.ndarray:
+    """Body-frame neck->head segment directions [..., 3] of gaze directions [..., 3] (inverse of head_gaze)."""
+    return np.asarray(gaze) @ GAZE_FROM_HEAD_SEGMENT
 PARTS: tuple[str, ...] = tuple(SEGMENTS) + ROTATION_PARTS
 
 

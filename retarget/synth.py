@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .motion import KINECT_JOINTS, Motion
-from .notation import PARTS, Direction, Entry, Level, Score, Symbol, angle_deg
+from .notation import PARTS, Direction, Entry, Level, Score, Symbol, angle_deg, head_segment
 
 # Segment lengths (m) and the rest of the skeleton in the chest frame (x forward, y left, z up; origin
 # midway between the shoulders), after the proportions of the LabanotationSuite captures.
@@ -36,7 +36,7 @@ DISTAL = ("wrist_left", "hand_left", "hand_tip_left", "thumb_left", "wrist_right
 REST = {"right_upper_arm": Symbol("place", "low"), "right_forearm": Symbol("place", "low"),
         "right_hand": Symbol("place", "low"), "left_upper_arm": Symbol("place", "low"),
         "left_forearm": Symbol("place", "low"), "left_hand": Symbol("place", "low"),
-        "head": Symbol("place", "high")}
+        "head": Symbol("forward", "middle")}
 
 
 def minimum_jerk(s: np.ndarray) -> np.ndarray:
@@ -117,7 +117,7 @@ def pose(score: Score, times: np.ndarray, min_move_time: float = 0.4) -> dict[st
                        f"thumb_{side}": wrist + 0.05 * hand_dir + 0.03 * sign * side_dir})
     for name, p in _UPPER.items():
         joints[name] = np.tile(p, (T, 1))
-    joints["head"] = joints["neck"] + LENGTHS["head"] * d["head"]
+    joints["head"] = joints["neck"] + LENGTHS["head"] * head_segment(d["head"])
     # the torso turn rotates the upper body about the spine against the hips (+ = to the left)
     r = _rotation_track(score.parts.get("torso", []), times, min_move_time)
     c, s = np.cos(r), np.sin(r)
@@ -170,8 +170,8 @@ def synthesize(score: Score, fps: float = 30.0, noise_mm: float = 5.0, drop: flo
 
 _CELLS = [Symbol(Direction.PLACE, Level.HIGH), Symbol(Direction.PLACE, Level.LOW)] + [
     Symbol(d, lv) for d in Direction if d is not Direction.PLACE for lv in Level]
-_HEAD_CELLS = [Symbol("place", "high")] + [Symbol(d, "high") for d in
-                                           ("forward", "left_forward", "right_forward", "left", "right")]
+# head gazes a person holds: ahead, down, and turned or tilted to a forward diagonal (notation.head_gaze)
+_HEAD_CELLS = [Symbol(d, lv) for d in ("forward", "left_forward", "right_forward") for lv in ("middle", "low")]
 _ROTATIONS = (-30.0, 0.0, 30.0)
 _VECTOR = {c: c.vector() for c in _CELLS}
 # cells each cell can move to in one movement: distinct and at most 120 degrees away (no near-reversal)

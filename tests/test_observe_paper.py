@@ -36,7 +36,7 @@ def test_still_performer_gives_one_state_per_part():
     for part, entries in score.parts.items():
         assert len(entries) == 1 and entries[0].end == 0.0
     assert score.parts["right_upper_arm"][0].symbol == S("place", "low")
-    assert score.parts["head"][0].symbol == S("place", "high")
+    assert score.parts["head"][0].symbol == S("forward", "middle")  # an upright head looks ahead
     assert score.parts["torso"][0].rotation_deg == 0.0
 
 

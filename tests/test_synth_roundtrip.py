@@ -85,8 +85,9 @@ def test_random_scores_are_plausible():
                 assert all(abs(r) <= 30.0 for r in states)
                 continue
             assert all(angle_deg(a.vector(), b.vector()) <= 120.0 for a, b in zip(states, states[1:]))
-            if part == "head":
-                assert all(s.level.value == "high" for s in states)
+            if part == "head":  # a gaze a person holds: never up, behind or fully sideways
+                assert all(s.level.value in ("middle", "low") and "forward" in s.direction.value
+                           for s in states)
             if part == "right_upper_arm":
                 assert not any(s.direction in (Direction.LEFT, Direction.LEFT_BACKWARD) for s in states)
 

@@ -9,7 +9,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from ..errors import InputError
 from ..motion import Motion
-from ..notation import SEGMENTS, body_frames
+from ..notation import SEGMENTS, body_frames, head_gaze
 
 
 @dataclass
@@ -17,6 +17,7 @@ class PartTracks:
     """What the key-frame methods observe: per part a body-frame track over the capture's frames.
 
     directions: part -> [T, 3] unit segment directions in the body frame (x forward, y left, z up);
+    the head's is its gaze (notation.head_gaze);
     rotation_deg: [T] torso rotation (shoulder line against hip line about up, + = to the left),
     None where the capture has no hips; confidence: part (including "torso") -> [T] in [0, 1];
     lengths: part -> median segment length in metres.
@@ -90,6 +91,8 @@ def part_tracks(motion: Motion, frame_sigma: float = 0.0, hip_sigma: float = 0.0
         unit_world, ok = _unit(seg)
         # world -> body: d_body = R^T d_world (R's columns are the body axes in world coordinates)
         directions[part] = np.einsum("tji,tj->ti", rot, unit_world)
+        if part == "head":
+            directions[part] = head_gaze(directions[part])
         c = np.minimum(conf[:, motion.index(parent)], conf[:, motion.index(child)])
         confidence[part] = np.where(ok, np.minimum(c, frame_conf), 0.0)
         lengths[part] = float(np.median(np.linalg.norm(seg[ok], axis=1))) if ok.any() else 0.0
