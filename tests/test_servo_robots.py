@@ -87,7 +87,7 @@ def test_tomls_load_and_map_their_parts(robot):
     dirs = robot.segment_directions(robot.rest)
     for part in ARM_PARTS:   # the kits' start pose has the arms hanging
         assert Symbol.from_vector(dirs[part]) == Symbol("place", "low")
-    assert Symbol.from_vector(dirs["head"]) == Symbol("place", "high")
+    assert Symbol.from_vector(dirs["head"]) == Symbol("forward", "middle")   # the head looks ahead
 
 
 @pytest.mark.parametrize("pose", ["hanging", "sideways"])
