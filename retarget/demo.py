@@ -8,10 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from .notation import Entry, Score, Symbol
-from .render.table import format_table, score_table
+from .render.table import score_table
 
 DEMO_ROBOTS = ("g1", "baxter", "gesturebot", "lfo9")
 STREAM_ROBOT = "gesturebot"
@@ -39,27 +37,14 @@ def wave_score() -> Score:
     }, meta={"name": "wave_hello", "source": "retarget demo"})
 
 
-def error_table(robot_name: str, keyposes) -> str:
-    """Per part: states, how many re-encode to the target cell, median and max angle error."""
-    rows = []
-    parts = sorted({p for pose in keyposes.parts for p in pose})
-    for part in parts:
-        reports = [pose[part] for pose in keyposes.parts if part in pose]
-        errors = np.array([r["error_deg"] for r in reports])
-        hits = sum(r["achieved"] == r["target"] for r in reports)
-        rows.append([part, str(len(reports)), f"{hits}/{len(reports)}",
-                     f"{np.median(errors):.1f}", f"{errors.max():.1f}"])
-    return f"{robot_name}:\n" + format_table(["part", "poses", "same cell", "median deg", "max deg"], rows)
-
-
 def run(out: Path, robots: tuple[str, ...] = DEMO_ROBOTS, stream: bool = True, seed: int = 7) -> int:
     """Run the demo into folder `out`, printing each stage's result; returns an exit status."""
-    from .decode import decode
+    from .decode import decode, error_table
     from .io import kinect_csv, read_capture, write_score
+    from .io.atomic import atomic_write_text
     from .observe import encode
     from .plan import plan
     from .render.score_svg import score_svg
-    from .io.atomic import atomic_write_text
     from .robot import RobotModel
     from .synth import synthesize
 
@@ -83,7 +68,7 @@ def run(out: Path, robots: tuple[str, ...] = DEMO_ROBOTS, stream: bool = True, s
         robot = RobotModel.load(name)
         keyposes = decode(score, robot)
         keyposes.save(out / f"{name}.keyposes.json")
-        print(error_table(name, keyposes))
+        print(f"{name}:\n{error_table(keyposes)}")
         result = plan(keyposes, robot.limits)
         result.trajectory.save(out / f"{name}.trajectory.csv")
         trajectories[name] = (robot, result)
