@@ -67,18 +67,10 @@ def _add_encode(sub) -> None:
 
 def _joint_map(path: str) -> dict[str, str]:
     """Read a --joint-map file: a JSON object of rig joint name -> canonical joint name."""
-    import json
-
     from .errors import InputError
+    from .io.text import read_json
 
-    try:
-        data = json.loads(open(path, encoding="utf-8").read())
-    except FileNotFoundError:
-        raise InputError("no such file", path=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read ({exc})", path=path) from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not valid JSON ({exc.msg})", path=path, line=exc.lineno) from None
+    data = read_json(path)
     if not isinstance(data, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
         raise InputError("a joint map must be a JSON object of rig joint name -> canonical joint name", path=path)
     return data

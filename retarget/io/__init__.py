@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from ..errors import InputError
 from ..motion import Motion
 from ..notation import Score
 from .atomic import atomic_write_text
+from .text import read_json
 
 SCORE_FORMATS = ("retarget", "labaneditor", "gesturebot")
 
@@ -57,16 +57,7 @@ def detect_score_format(data: object) -> str:
 def read_score(path: str | Path) -> Score:
     """Read a score in any supported format, detected from its content."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("no such file", path=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read ({exc})", path=path) from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not valid JSON ({exc.msg})", path=path, line=exc.lineno) from None
+    data = read_json(path)
     try:
         fmt = detect_score_format(data)
     except ValueError as exc:

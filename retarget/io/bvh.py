@@ -11,6 +11,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..motion import KINECT_JOINTS, Motion
+from .text import read_text
 
 log = logging.getLogger(__name__)
 
@@ -771,13 +772,7 @@ def read(path: str | Path, mapping: dict[str, str] | str | None = None, scale: f
     path = Path(path)
     if isinstance(mapping, str):
         mapping = mapping_from_text(mapping)
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except FileNotFoundError:
-        raise InputError("no such file", path=path) from None
-    except OSError as exc:
-        raise InputError(f"cannot read ({exc})", path=path) from None
-    return to_motion(parse(text, path), mapping=mapping, scale=scale, path=path)
+    return to_motion(parse(read_text(path, errors="replace"), path), mapping=mapping, scale=scale, path=path)
 
 
 def mapping_from_text(spec: str) -> dict[str, str]:

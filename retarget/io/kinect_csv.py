@@ -10,6 +10,7 @@ import numpy as np
 from ..errors import InputError
 from ..motion import KINECT_JOINTS, Motion
 from .atomic import atomic_open
+from .text import read_text
 
 log = logging.getLogger(__name__)
 
@@ -59,12 +60,7 @@ def _check_row(fields: list[str], path: Path, line: int) -> None:
 
 def _parse_table(path: Path) -> tuple[np.ndarray, list[int]]:
     """[N, 101] float table of the file and the 1-based line number of each row."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("no such file", path=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read ({exc})", path=path) from None
+    text = read_text(path)
     numbered = [(i + 1, ln) for i, ln in enumerate(text.splitlines()) if ln.strip()]
     if not numbered:
         raise InputError("empty file: no frames", path=path)
