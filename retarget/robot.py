@@ -7,6 +7,7 @@ Besides the keys of the common schema (urdf, body_frame, forward, left, joints, 
 - `[frames.<name>]` with `parent = "<frame>"` and `xyz = [x, y, z]` (metres, in the parent frame): an extra frame
   for a part's segment where the URDF has none (e.g. a point above the head for the head's neck -> head segment).
 `joints` may be left out: the decoder then moves every one-DOF joint that moves a part relative to the chest.
+Where a [servo] section maps a joint, its position limits are narrowed to the servo's tick range.
 """
 
 from __future__ import annotations
@@ -172,6 +173,8 @@ class RobotModel:
         self.idx_q = np.array([self.model.idx_qs[self.model.getJointId(j)] for j in self.joint_names], dtype=int)
         self.idx_v = np.array([self.model.idx_vs[self.model.getJointId(j)] for j in self.joint_names], dtype=int)
         self.limits = self._limits(defaults or {}, limits or {}, where)
+        if "servo" in self.config:
+            self._servo_ranges(where)
         self.q_rest_full = self._rest_full(rest or {}, where)
         self.rest = self.q_rest_full[self.idx_q].copy()
 
@@ -325,6 +328,23 @@ class RobotModel:
             j = self.joint_names[int(np.argmax(values["lower"] > values["upper"]))]
             raise InputError("lower limit above upper limit", path=where, field=f"limits.{j}")
         return JointLimits(list(self.joint_names), **values)
+
+    def _servo_ranges(self, where: str) -> None:
+        """Narrow the position limits to what each joint's servo can be sent ([servo.map] min/max ticks), where
+        that is tighter by more than half a tick."""
+        from .servo.config import parse_servo_map  # servo robots only; servo/ itself imports JointLimits
+        for spec in parse_servo_map(self.config, where).servos:
+            if spec.joint in self.joint_names:
+                i = self.joint_names.index(spec.joint)
+                lo, hi = spec.radian_range()
+                half_tick = 0.5 / spec.model.ticks_per_rad  # closer than that, rounding to a tick reaches the limit
+                if lo > self.limits.lower[i] + half_tick:
+                    self.limits.lower[i] = lo
+                if hi < self.limits.upper[i] - half_tick:
+                    self.limits.upper[i] = hi
+                if self.limits.lower[i] > self.limits.upper[i]:
+                    raise InputError(f"joint {spec.joint}: its limits and servo {spec.id}'s tick range do not overlap",
+                                     path=where, field="servo.map")
 
     def _rest_full(self, rest: dict, where: str) -> np.ndarray:
         """Full Pinocchio q of the rest pose: neutral, [rest] applied, decoder joints clamped into their limits."""
