@@ -5,7 +5,7 @@ Besides the keys of the common schema (urdf, body_frame, forward, left, joints, 
 - `torso_yaw = "<joint>"`: the joint that performs the score's torso rotation (+ = turn left); it must be in
   `joints`. Without it the torso column is skipped (logged once).
 - `[frames.<name>]` with `parent = "<frame>"` and `xyz = [x, y, z]` (metres, in the parent frame): an extra frame
-  for a part's segment where the URDF has none (e.g. a point above the head for the head's neck -> head segment).
+  for a part's segment where the URDF has none (e.g. a point in front of the face: the head part is the gaze).
 `joints` may be left out: the decoder then moves every one-DOF joint that moves a part relative to the chest.
 Where a [servo] section maps a joint, its position limits are narrowed to the servo's tick range.
 """

@@ -138,6 +138,17 @@ def test_hand_follows_the_forearm_and_missing_parts_are_logged_once(caplog):
     assert angle_deg(dirs["left_hand"], dirs["left_forearm"]) < 3.0
 
 
+@pytest.mark.parametrize("name", ["talos", "romeo", "icub"])
+def test_head_performs_the_gaze(name):
+    """The head column is the gaze (upright = forward/middle, as LabanEditor and the library write it)."""
+    states = [Symbol(Direction.FORWARD, Level.MIDDLE), Symbol(Direction.LEFT_FORWARD, Level.MIDDLE),
+              Symbol(Direction.FORWARD, Level.LOW)]
+    score = Score(parts={"head": [Entry(k, k + 1.0, s) for k, s in enumerate(states)]})
+    kp = decode(score, robot(name), decoder=decoder(name))
+    assert kp.parts[0]["head"]["error_deg"] < 1.0
+    assert [p["head"]["achieved"] for p in kp.parts] == [[s.direction.value, s.level.value] for s in states]
+
+
 def test_torso_rotation_turns_the_yaw_joint():
     r = robot("g1")
     score = Score(parts={"torso": [Entry(0.0, 1.0, rotation_deg=30.0)],
