@@ -216,12 +216,12 @@ class Decoder:
             if jacobian:
                 J = d.J[:, r.idx_v]
                 # linear Jacobian of each frame origin: v + w x p, only over the joints that support it
-                lin = (J[:3][None, :, :] - _skews(pos) @ J[3:]) * self.mask[used][:, None, :]
+                lin = (J[:3][None, :, :] - _cross_columns(pos, J[3:])) * self.mask[used][:, None, :]
                 dj = (lin[ib] - lin[ia]) / length[:, None, None]
                 ju = dj - u[:, :, None] * np.einsum("ki,kij->kj", u, dj)[:, None, :]
                 if self.body_moves:
                     wb = J[3:] * self.mask[self.slot[r.body_frame]]
-                    ju += _skews(dw) @ wb
+                    ju += _cross_columns(dw, wb)
                 jac[:k] = ju.reshape(-1, r.dof)
         if len(res) > k:
             i = self.yaw_index
@@ -495,12 +495,10 @@ def _cell_halfspaces(sym: Symbol, inset_deg: float = 1.0) -> tuple[np.ndarray, n
     return normals, offsets
 
 
-def _skews(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrices of [k, 3] vectors: [k, 3, 3]."""
-    out = np.zeros((len(v), 3, 3))
-    out[:, 0, 1], out[:, 0, 2], out[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    out[:, 1, 0], out[:, 2, 0], out[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-    return out
+def _cross_columns(p: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """[k, 3, n]: p_k x w[:, j] for [k, 3] vectors p and the [3, n] columns w."""
+    px, py, pz = p[:, 0, None], p[:, 1, None], p[:, 2, None]
+    return np.stack([py * w[2] - pz * w[1], pz * w[0] - px * w[2], px * w[1] - py * w[0]], axis=1)
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
