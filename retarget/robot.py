@@ -15,8 +15,6 @@ from __future__ import annotations
 import importlib.metadata
 import logging
 import os
-import re
-import sys
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -25,12 +23,8 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import InputError, RetargetError
+from .io.text import read_toml
 from .notation import SEGMENTS
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 log = logging.getLogger(__name__)
 
@@ -192,26 +186,12 @@ class RobotModel:
     @classmethod
     def load(cls, name_or_path: str | Path) -> "RobotModel":
         """A shipped robot by name (robots/<name>.toml) or any robot TOML by path."""
-        path = Path(name_or_path)
-        if path.suffix.lower() != ".toml":
-            candidate = ROBOTS_DIR / f"{name_or_path}.toml"
-            if not candidate.is_file():
-                raise RetargetError(f"unknown robot '{name_or_path}' (known robots: {', '.join(known_robots())})")
-            path = candidate
-        return cls._from_toml(path)
+        return cls._from_toml(robot_toml(name_or_path))
 
     @classmethod
     def _from_toml(cls, path: Path) -> "RobotModel":
         """Parse and validate one robot TOML."""
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise InputError("no such file", path=path) from None
-        try:
-            cfg = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            m = re.search(r"line (\d+)", str(exc))
-            raise InputError(f"malformed TOML ({exc})", path=path, line=int(m.group(1)) if m else None) from None
+        cfg = read_toml(path)
         for key in ("urdf", "body_frame"):
             if key not in cfg:
                 raise InputError("missing key", path=path, field=key)
@@ -332,7 +312,9 @@ class RobotModel:
     def _servo_ranges(self, where: str) -> None:
         """Narrow the position limits to what each joint's servo can be sent ([servo.map] min/max ticks), where
         that is tighter by more than half a tick."""
-        from .servo.config import parse_servo_map  # servo robots only; servo/ itself imports JointLimits
+        from .servo.config import (
+            parse_servo_map,  # servo robots only; servo/ itself imports JointLimits
+        )
         for spec in parse_servo_map(self.config, where).servos:
             if spec.joint in self.joint_names:
                 i = self.joint_names.index(spec.joint)
@@ -413,6 +395,17 @@ def _vector(cfg: dict, key: str, path: Path, default) -> tuple[float, float, flo
 def _positive(value) -> bool:
     """A finite positive number."""
     return isinstance(value, (int, float)) and np.isfinite(value) and value > 0
+
+
+def robot_toml(name_or_path: str | Path) -> Path:
+    """The TOML of a shipped robot name (robots/<name>.toml), or the given path to any robot TOML."""
+    path = Path(name_or_path)
+    if path.suffix.lower() == ".toml":
+        return path
+    candidate = ROBOTS_DIR / f"{name_or_path}.toml"
+    if not candidate.is_file():
+        raise RetargetError(f"unknown robot '{name_or_path}' (known robots: {', '.join(known_robots())})")
+    return candidate
 
 
 def known_robots() -> list[str]:

@@ -3,23 +3,17 @@
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
-from ..robot import JointLimits
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from ..io.text import read_toml
+from ..robot import JointLimits, robot_toml
 
 PROTOCOLS = ("dynamixel2", "futaba_rs30x", "feetech_sts")
 STOP_POLICIES = ("hold", "torque_off")
-ROBOTS_DIR = Path(__file__).resolve().parents[2] / "robots"
 
 
 @dataclass(frozen=True)
@@ -152,18 +146,6 @@ class ServoMap:
         raise KeyError(servo_id)
 
 
-def resolve_robot_toml(name: str | Path) -> Path:
-    """A robot name (robots/<name>.toml) or a path to a TOML file, as an existing path."""
-    path = Path(name)
-    if path.suffix == ".toml" and path.is_file():
-        return path
-    candidate = ROBOTS_DIR / f"{name}.toml"
-    if candidate.is_file():
-        return candidate
-    known = sorted(p.stem for p in ROBOTS_DIR.glob("*.toml")) if ROBOTS_DIR.is_dir() else []
-    raise InputError(f"unknown robot '{name}' (known: {', '.join(known) or 'none'})", field="--robot")
-
-
 def _int_field(entry: dict, key: str, path: Path, where: str, default: int | None = None) -> int:
     """An integer field of a servo entry, with an error naming it."""
     value = entry.get(key, default)
@@ -242,12 +224,8 @@ def parse_servo_map(data: dict, path: str | Path = "<toml>") -> ServoMap:
 
 def load_servo_map(robot: str | Path) -> ServoMap:
     """The ServoMap of a robot name or TOML path."""
-    path = resolve_robot_toml(robot)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML ({exc})", path=path) from None
-    return parse_servo_map(data, path)
+    path = robot_toml(robot)
+    return parse_servo_map(read_toml(path), path)
 
 
 DEFAULT_VELOCITY, DEFAULT_ACCELERATION, DEFAULT_JERK = 3.0, 8.0, 80.0

@@ -14,7 +14,7 @@ from ..robot import JointLimits
 from . import codec_for
 from .bus import PingResult, ServoBus
 from .codec import read
-from .config import MODELS, ServoMap, ServoSpec, load_servo_map, resolve_robot_toml, servo_joint_limits
+from .config import MODELS, ServoMap, ServoSpec, load_servo_map, servo_joint_limits
 from .streamer import Streamer, StreamStats, commands
 from .transport import SerialTransport
 
@@ -42,7 +42,7 @@ def robot_servos(robot: str, protocol: str | None = None, baud: int | None = Non
     limits = None
     if "urdf" in servo_map.toml:
         from ..robot import RobotModel
-        limits = RobotModel.load(resolve_robot_toml(robot)).limits
+        limits = RobotModel.load(robot).limits
     return servo_map, servo_joint_limits(servo_map, limits)
 
 
@@ -122,7 +122,7 @@ def load_trajectory(path: str | Path, robot: str, rate: float) -> Trajectory:
     from ..plan import plan
     from ..robot import RobotModel
     score = read_score(path)
-    model = RobotModel.load(resolve_robot_toml(robot))
+    model = RobotModel.load(robot)
     return plan(decode(score, model), model.limits, rate_hz=rate).trajectory
 
 
