@@ -556,8 +556,6 @@ class SelfCollision:
         for a, b in self.pairs:
             gm.addCollisionPair(pin.CollisionPair(a, b))
         self.geom_data = pin.GeometryData(gm)
-        for req in self.geom_data.distanceRequests:
-            req.enable_nearest_points = True
         self.first = np.array([a for a, _ in self.pairs], dtype=int)
         self.second = np.array([b for _, b in self.pairs], dtype=int)
         self.joint_of = [int(o.parentJoint) for o in objs]
