@@ -48,7 +48,7 @@ def test_body_frame_axes_and_collision_geometry():
     # TOML overrides: [limits.waist_yaw_joint] velocity, [defaults] acceleration; URDF position limits kept
     i = g1.joint_names.index("waist_yaw_joint")
     assert g1.limits.velocity[i] == 2.0
-    assert np.all(g1.limits.acceleration == 10.0)
+    assert np.all(g1.limits.acceleration == 40.0)
     assert np.isclose(g1.limits.upper[i], 2.618, atol=1e-3)
     # the icub chest frame is rotated: its z axis points to the robot's right
     icub = RobotModel.load("icub")
