@@ -62,6 +62,8 @@ def _add_encode(sub) -> None:
     p.add_argument("--format", choices=SCORE_FORMATS, default="retarget", help="score format (default retarget)")
     p.add_argument("--joint-map", metavar="FILE.json",
                    help="BVH only: JSON object mapping rig joint names to canonical joints")
+    p.add_argument("--scale", type=float, metavar="M_PER_UNIT",
+                   help="BVH only: metres per file unit (default: guessed from the skeleton's size)")
     p.set_defaults(func=_run_encode)
 
 
@@ -89,6 +91,12 @@ def _run_encode(args) -> int:
         if Path(args.capture).suffix.lower() != ".bvh":
             raise InputError("--joint-map applies to BVH captures only", path=args.capture)
         options["mapping"] = _joint_map(args.joint_map)
+    if args.scale is not None:
+        if Path(args.capture).suffix.lower() != ".bvh":
+            raise InputError("--scale applies to BVH captures only", path=args.capture)
+        if not (args.scale > 0 and args.scale < float("inf")):
+            raise InputError(f"must be a positive number, got {args.scale}", field="--scale")
+        options["scale"] = args.scale
     score = encode(read_capture(args.capture, **options), args.method)
     if args.output:
         write_score(score, args.output, args.format)

@@ -585,3 +585,19 @@ def test_cli_encode_with_joint_map_and_bad_bvh(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Qrotation" in err[0] and "line 5" in err[0]
     assert not (tmp_path / "never.json").exists()
+
+
+def test_cli_scale_option(shared_data, tmp_path, capsys):
+    """--scale gives the BVH's units explicitly: inches here, as the reader guesses; refused for Kinect CSV."""
+    from retarget.cli import main
+
+    bvh_file = shared_data / "bvh" / "AV_8Walk_Meredith_HVHA_Rep1.bvh"
+    assert main(["encode", str(bvh_file), "-o", str(tmp_path / "guessed.json")]) == 0
+    assert main(["encode", str(bvh_file), "--scale", "0.0254", "-o", str(tmp_path / "inch.json")]) == 0
+    assert (tmp_path / "guessed.json").read_text() == (tmp_path / "inch.json").read_text()
+    inch, cm = bvh.read(bvh_file, scale=0.0254), bvh.read(bvh_file, scale=0.01)
+    assert np.allclose(cm.positions * 2.54, inch.positions)
+    capsys.readouterr()
+    csv_file = shared_data / "labanotationsuite" / "kinect" / "Ges01_wavehand.csv"
+    assert main(["encode", str(csv_file), "--scale", "1"]) == 2
+    assert "--scale applies to BVH captures only" in capsys.readouterr().err
