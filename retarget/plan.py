@@ -47,7 +47,7 @@ class Trajectory:
         writer = csv.writer(out, lineterminator="\n")
         writer.writerow(["time", *self.joint_names])
         for t, q in zip(self.times, self.q):
-            writer.writerow([f"{t:.6f}", *(f"{v:.9g}" for v in q)])
+            writer.writerow([f"{t:.6f}", *(repr(float(v)) for v in q)])  # exact: a sample at a limit stays inside
         return out.getvalue()
 
     def save(self, path: str | Path) -> None:
