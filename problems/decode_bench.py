@@ -2,9 +2,10 @@
 
 Measures angle error (median, p95), the share of states re-encoding to the target cell (overall and over cell
 pairs that dense sampling of the joint space finds reachable without self-collision), joint-limit violations,
-collisions and time per key pose, for the QP decoder and for placo's KinematicsSolver with AxisAlign tasks.
+collisions and time per key pose, for the QP decoder, for placo's KinematicsSolver with AxisAlign tasks and
+(gesturebot, lfo9) for the kits' own table lookup.
 
-    /work/venv/bin/python problems/decode_bench.py [--robots g1,talos] [--samples 40000] [--no-placo]
+    /work/venv/bin/python problems/decode_bench.py [--robots g1,talos] [--samples 40000] [--placo g1]
 """
 
 from __future__ import annotations
@@ -19,11 +20,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from baselines.table_lookup import TableLookup
 from retarget.decode import Decoder, SelfCollision, _targets, pose_report
 from retarget.io import read_score
 from retarget.notation import Direction, Level, Symbol, cell_indices
 from retarget.robot import RobotModel, example_robot_data_dir, known_robots
 
+TABLE_ROBOTS = ("gesturebot", "lfo9")     # the robots whose kits decode by table lookup
 LIBRARY = Path(__file__).resolve().parents[2] / "shared" / "data" / "labanotationsuite" / "library"
 CELLS = [Symbol(Direction.PLACE, Level.HIGH), Symbol(Direction.PLACE, Level.LOW)] + [
     Symbol(d, lv) for d in Direction if d is not Direction.PLACE for lv in Level]
@@ -318,6 +321,9 @@ def main(argv: list[str] | None = None) -> int:
             baseline = PlacoSolver(robot, decoder.yaw_sign)
             print(f"{name}: placo set-up {time.perf_counter() - t0:.2f} s")
             methods["placo"] = lambda tg, q, y, own: baseline.solve(tg, q, y)
+        if name in TABLE_ROBOTS:
+            lookup = TableLookup(robot)
+            methods["table"] = lambda tg, q, y, own: lookup.pose(own)
         for method, tally in run(robot, methods, collider, library, pairs, reach).items():
             for line in summary(name, method, tally):
                 print(line)

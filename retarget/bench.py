@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 
 from .errors import RetargetError
@@ -24,7 +25,10 @@ def run(name: str, argv: list[str]) -> int:
         known = ", ".join(names) if names else (
             "none" if PROBLEMS_DIR.is_dir() else f"none (no {PROBLEMS_DIR}; run from a source checkout)")
         raise RetargetError(f"unknown benchmark '{name}' (known: {known})")
+    if str(PROBLEMS_DIR) not in sys.path:  # as when run as a script: problems/ helpers (baselines/) import
+        sys.path.insert(0, str(PROBLEMS_DIR))
     spec = importlib.util.spec_from_file_location(f"problems.{name}", PROBLEMS_DIR / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses in a benchmark look their module up here
     spec.loader.exec_module(module)
     return int(module.main(argv) or 0)

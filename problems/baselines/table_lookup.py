@@ -180,34 +180,45 @@ def servo_degrees(robot_name: str, servos: dict[str, float]) -> dict[str, float]
     return out
 
 
-def table_keyposes(score: Score, robot: RobotModel) -> KeyPoses:
-    """Key poses of a score by the kit's lookup (gesturebot or lfo9), in the same form the QP decoder returns."""
-    if robot.name not in ("gesturebot", "lfo9"):
-        raise RetargetError(f"no lookup table for robot '{robot.name}' (only gesturebot and lfo9 have one)")
-    table = TableRobot(robot.name, static_elbow=robot.name == "lfo9")
-    index = {j: i for i, j in enumerate(robot.joint_names)}
-    times, poses, reports = [], [], []
-    for t in score.times():
-        frame, own = {}, {}
+class TableLookup:
+    """The kit's cell -> servo-angle lookup on one robot (gesturebot or lfo9), keeping the kit's angle memory."""
+
+    def __init__(self, robot: RobotModel) -> None:
+        if robot.name not in ("gesturebot", "lfo9"):
+            raise RetargetError(f"no lookup table for robot '{robot.name}' (only gesturebot and lfo9 have one)")
+        self.robot = robot
+        self.table = TableRobot(robot.name, static_elbow=robot.name == "lfo9")
+        self.index = {j: i for i, j in enumerate(robot.joint_names)}
+
+    def pose(self, cells: dict[str, Symbol]) -> np.ndarray:
+        """q over the robot's joints for the current cell of each part (absent parts: the kit's start state)."""
+        frame = {}
         for track, part in TRACKS.items():
-            entry = score.state_at(part, t)
-            symbol = entry.symbol if entry is not None else None
+            symbol = cells.get(part)
             if symbol is None:
                 frame[track] = HEAD_START if track == "head" else ARM_START
-                continue
-            frame[track] = head_angles(symbol) if track == "head" else arm_angles(symbol)
-            if part in robot.parts:
-                own[part] = symbol
-        q = robot.rest.copy()
-        for joint, deg in servo_degrees(robot.name, table.servo_targets(frame)).items():
-            if joint in index:
-                q[index[joint]] = math.radians(deg)
-        q = robot.limits.clamp(q)
+            else:
+                frame[track] = head_angles(symbol) if track == "head" else arm_angles(symbol)
+        q = self.robot.rest.copy()
+        for joint, deg in servo_degrees(self.robot.name, self.table.servo_targets(frame)).items():
+            if joint in self.index:
+                q[self.index[joint]] = math.radians(deg)
+        return self.robot.limits.clamp(q)
+
+
+def table_keyposes(score: Score, robot: RobotModel) -> KeyPoses:
+    """Key poses of a score by the kit's lookup (gesturebot or lfo9), in the same form the QP decoder returns."""
+    lookup = TableLookup(robot)
+    times, poses, reports = [], [], []
+    for t in score.times():
+        cells = {part: e.symbol for part in TRACKS.values()
+                 if (e := score.state_at(part, t)) is not None and e.symbol is not None}
+        q = lookup.pose(cells)
         times.append(t)
         poses.append(q)
-        reports.append(pose_report(robot, q, own))
+        reports.append(pose_report(robot, q, {p: c for p, c in cells.items() if p in robot.parts}))
     return KeyPoses(robot=robot.name, joint_names=list(robot.joint_names), times=np.array(times),
                     q=np.array(poses).reshape(len(times), robot.dof), parts=reports)
 
 
-__all__ = ["table_keyposes", "arm_angles", "head_angles", "servo_degrees", "TableRobot"]
+__all__ = ["table_keyposes", "TableLookup", "arm_angles", "head_angles", "servo_degrees", "TableRobot"]
