@@ -500,7 +500,7 @@ def test_error_extra_frames(tmp_path):
     assert "Frames says 3 but the file has 4" in message and f"line {len(text.splitlines())}" in message
 
 
-@pytest.mark.parametrize("value, words", [("abc", "'abc' is not a number"), ("nan", "nan"), ("inf", "inf")])
+@pytest.mark.parametrize("value, words", [("abc", "not a number: 'abc'"), ("nan", "nan"), ("inf", "inf")])
 def test_error_bad_frame_value(tmp_path, value, words):
     lines = GOOD.splitlines()
     row = lines[-2].split()

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..motion import KINECT_JOINTS, Motion
-from .text import read_text
+from .text import finite_number, read_text
 
 log = logging.getLogger(__name__)
 
@@ -90,17 +90,6 @@ class Bvh:
     skeleton: Skeleton
     frames: np.ndarray
     frame_time: float
-
-
-def _number(token: str, path, line: int, what: str) -> float:
-    """A finite float from a token, or an InputError naming the line."""
-    try:
-        value = float(token)
-    except ValueError:
-        raise InputError(f"{what}: '{token}' is not a number", path=path, line=line) from None
-    if not np.isfinite(value):
-        raise InputError(f"{what}: '{token}' is not a finite number", path=path, line=line)
-    return value
 
 
 def _parse_hierarchy(lines: list[str], start: int, path) -> tuple[Skeleton, int]:
@@ -190,7 +179,7 @@ def _parse_hierarchy(lines: list[str], start: int, path) -> tuple[Skeleton, int]
                 values = tokens[k + 1:k + 4]
                 if len(values) < 3:
                     raise InputError("OFFSET needs 3 numbers", path=path, line=line)
-                offsets[stack[-1]] = [_number(v, path, line, "OFFSET") for v in values]
+                offsets[stack[-1]] = [finite_number(v, path, line, "OFFSET") for v in values]
                 k += 4
             elif word == "CHANNELS":
                 if not stack:
@@ -242,7 +231,7 @@ def _parse_motion(lines: list[str], motion: int, n_channels: int, path) -> tuple
     if m is None:
         raise InputError("expected 'Frame Time: <seconds>' after Frames", path=path,
                          line=min(i, len(lines) - 1) + 1)
-    frame_time = _number(m.group(1), path, i + 1, "Frame Time")
+    frame_time = finite_number(m.group(1), path, i + 1, "Frame Time")
     if frame_time <= 0:
         raise InputError(f"Frame Time must be positive, got {frame_time}", path=path, line=i + 1)
     numbers = [k + 1 for k in range(i + 1, len(lines)) if lines[k].strip()]  # 1-based lines of frame rows
@@ -261,7 +250,7 @@ def _parse_motion(lines: list[str], motion: int, n_channels: int, path) -> tuple
                                  f"lines){' (file truncated?)' if len(values) < n_channels else ''}",
                                  path=path, line=line)
             for v in values:
-                _number(v, path, line, "frame value")
+                finite_number(v, path, line, "frame value")
         if rows:  # every value is a finite number after all (loadtxt was merely stricter)
             frames = np.array([[float(v) for v in row.split()] for row in rows])
     if len(rows) != n_frames:

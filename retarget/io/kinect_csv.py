@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import InputError
 from ..motion import KINECT_JOINTS, Motion
 from .atomic import atomic_open
-from .text import read_text
+from .text import finite_number, read_text
 
 log = logging.getLogger(__name__)
 
@@ -48,14 +48,7 @@ def _check_row(fields: list[str], path: Path, line: int) -> None:
         raise InputError(f"truncated or malformed row: {len(fields)} fields, expected {FIELDS_PER_ROW} "
                          f"(timestamp + {N_JOINTS} joints x 4)", path=path, line=line)
     for column, text in enumerate(fields):
-        try:
-            value = float(text)
-        except ValueError:
-            raise InputError(f"not a number: {text.strip()!r}", path=path, line=line,
-                             field=_field_name(column)) from None
-        if not np.isfinite(value):
-            raise InputError(f"not a finite number: {text.strip()!r}", path=path, line=line,
-                             field=_field_name(column))
+        finite_number(text, path, line, _field_name(column))
 
 
 def _parse_table(path: Path) -> tuple[np.ndarray, list[int]]:

@@ -41,6 +41,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..notation import Direction, Entry, Level, Score, Symbol
+from .text import finite_number
 
 log = logging.getLogger(__name__)
 
@@ -89,17 +90,6 @@ def _strings(value: object, count: int, path: Path, field: str) -> list[str]:
     return out
 
 
-def _number(text: str, path: Path, field: str) -> float:
-    """A finite number from a LabanEditor string."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError(f"not a number: '{text}'", path=path, field=field) from None
-    if not math.isfinite(value):
-        raise InputError(f"not a finite number: '{text}'", path=path, field=field)
-    return value
-
-
 def parse_symbol(words: list[str], path: Path, field: str) -> Symbol:
     """A Symbol from LabanEditor's ["Left Forward", "Normal"] spelling (case-insensitive)."""
     direction = _DIRECTIONS.get(" ".join(words[0].split()).lower())
@@ -114,7 +104,7 @@ def parse_symbol(words: list[str], path: Path, field: str) -> Symbol:
 
 def _rotation_deg(words: list[str], path: Path, field: str) -> float:
     """Signed torso rotation: ToLeft positive, ToRight negative (ToRight 0 is -0.0)."""
-    amount = _number(words[1], path, field)
+    amount = finite_number(words[1], path, field=field)
     side = words[0].strip().lower()
     if side == "toleft":
         return amount
@@ -147,14 +137,14 @@ def parse(data: object, path: str | Path) -> Score:
         hint: dict = {"key": key}
         if "start time" in pos:
             raw_time = _strings(pos["start time"], 1, path, f"{key}.start time")[0]
-            time_ms = _number(raw_time, path, f"{key}.start time")
+            time_ms = finite_number(raw_time, path, field=f"{key}.start time")
             hint["start time"] = raw_time
         else:
             log.warning("%s: %s has no 'start time'; using the previous Position's time", path, key)
             time_ms = previous_ms
             hint["start time"] = None
         raw_dur = _strings(pos["duration"], 1, path, f"{key}.duration")[0]
-        dur_ms = _number(raw_dur, path, f"{key}.duration")
+        dur_ms = finite_number(raw_dur, path, field=f"{key}.duration")
         hint["duration"] = raw_dur
         symbols = {part: parse_symbol(_strings(pos[col], 2, path, f"{key}.{col}"), path, f"{key}.{col}")
                    for col, part in LIMB_COLUMNS.items()}

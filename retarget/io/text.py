@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 import sys
 from pathlib import Path
@@ -42,3 +43,15 @@ def read_toml(path: str | Path) -> dict:
         found = re.search(r"line (\d+)", str(exc))
         raise InputError(f"malformed TOML ({exc})", path=path,
                          line=int(found.group(1)) if found else None) from None
+
+
+def finite_number(text: str, path: str | Path | None = None, line: int | None = None,
+                  field: str | None = None) -> float:
+    """A finite float from a text field; InputError naming the file, line and field otherwise."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"not a number: {text.strip()!r}", path=path, line=line, field=field) from None
+    if not math.isfinite(value):
+        raise InputError(f"not a finite number: {text.strip()!r}", path=path, line=line, field=field)
+    return value
