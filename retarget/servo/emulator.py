@@ -152,16 +152,19 @@ class Emulator:
                 except Exception as exc:  # the caller's mistake: hand it back rather than die
                     control.send(exc)
                 continue  # the drain may have emptied the bus: select again before reading it
-            if self.closed or self.fd not in ready:
-                continue
-            try:
-                chunk = os.read(self.fd, 4096)
-            except OSError:
-                chunk = b""
-            if not chunk:
-                self.closed = True
-                continue
-            buf = self._feed(buf + chunk, time.perf_counter())
+            if not self.closed and self.fd in ready:
+                buf = self._take(buf)
+
+    def _take(self, buf: bytes) -> bytes:
+        """Read what is on the bus and answer the packets in it; an empty read means the host closed it."""
+        try:
+            chunk = os.read(self.fd, 4096)
+        except OSError:
+            chunk = b""
+        if not chunk:
+            self.closed = True
+            return buf
+        return self._feed(buf + chunk, time.perf_counter())
 
     def _drain(self, buf: bytes, quiet: float = 0.01) -> bytes:
         """Take in everything on the bus until it has been quiet for `quiet` seconds."""
@@ -169,14 +172,7 @@ class Emulator:
             ready, _, _ = select.select([self.fd], [], [], quiet)
             if not ready:
                 break
-            try:
-                chunk = os.read(self.fd, 4096)
-            except OSError:
-                chunk = b""
-            if not chunk:
-                self.closed = True
-                break
-            buf = self._feed(buf + chunk, time.perf_counter())
+            buf = self._take(buf)
         return buf
 
     def _feed(self, buf: bytes, arrived: float) -> bytes:
