@@ -7,10 +7,14 @@ give the paper's energy E = Ea - Es, which is largest at a brief stop: speed nea
 paper's text says "local minimum"; LabanEditor takes the peaks; the stops are what is meant).
 
 1. Stops: valleys of the speed at most `stop_speed` times the lower of the movements on either side (which
-   must reach `min_speed` and turn the part by `min_angle`); each stop's key frame is its E peak.
+   must reach `min_speed` and turn the part by `min_angle`); each stop's key frame is its E peak. Valleys
+   that have not turned the part by `min_angle` from the one before are one stop (noise in one hold).
 2. Holds: each movement between two stops is fitted with a minimum-jerk (bell-shaped) progress curve, so
    the time the part reaches its state (an Entry's end) and leaves it (the next Entry's start) come out to
-   a fraction of a frame even with noise.
+   a fraction of a frame even with noise. The fit runs twice: first from the speed peak between the hold
+   anchors, then from that fit between the hold means, each movement reaching over the whole holds on
+   either side (its least-squares estimate of the arrival is then close to the best the noise allows).
+   The torso's rotation comes from the lightly smoothed trunk joints; its fit allows for that smoothing.
 3. States: the hold-averaged direction's cell (torso: rotation rounded to `rotation_step`), consecutive
    equal states collapsed; key frames of several parts within `merge` seconds move to their mean.
 """
@@ -76,6 +80,20 @@ class _Stops:
     state: np.ndarray  # [S, d] mean raw track value over each hold
 
 
+@dataclass
+class _Moves:
+    """A first fit of one part's movements: start and duration (slots) and the stops' arrival and departure."""
+
+    t0: np.ndarray
+    span: np.ndarray
+    arrive: np.ndarray
+    depart: np.ndarray
+
+
+# a minimum-jerk movement of span T smoothed by a Gaussian of sigma s fits as one of span sqrt(T^2 + 22.5 s^2)
+_BLUR_SPAN = 22.5
+
+
 def _on_grid(grid: _Grid, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Weighted sums of a track per grid slot ([n, d]) and the weights per slot ([n])."""
     sums = np.stack([np.bincount(grid.slot, weights=w * x[:, k], minlength=grid.n) for k in range(x.shape[1])],
@@ -133,45 +151,58 @@ def _stop_frames(speed: np.ndarray, energy: np.ndarray, half: int, p: Params) ->
     return at, key
 
 
-def _progress(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Progress (0 at a, 1 at b) of track samples x[F, d] along a -> b (great circle for d = 3), and validity."""
+def _progress(x: np.ndarray, a: np.ndarray, b: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Progress (0 at a, 1 at b) of samples x[F, d] of movements seg[F] along a[M] -> b[M] (great circle for
+    d = 3), and each movement's validity (it turns the part at all)."""
     if x.shape[1] == 1:
         span = (b - a)[:, 0]
         ok = np.abs(span) > 1e-3
-        return (x - a)[:, 0] / np.where(ok, span, 1.0), ok
+        return (x[:, 0] - a[seg, 0]) / np.where(ok, span, 1.0)[seg], ok
     an = a / np.linalg.norm(a, axis=1, keepdims=True)
     cos = np.clip(np.sum(an * b, axis=1) / np.linalg.norm(b, axis=1), -1.0, 1.0)
     omega = np.arccos(cos)
     ok = omega > 1e-3
     perp = b / np.linalg.norm(b, axis=1, keepdims=True) - cos[:, None] * an
     perp /= np.maximum(np.linalg.norm(perp, axis=1, keepdims=True), 1e-12)
-    angle = np.arctan2(np.sum(x * perp, axis=1), np.sum(x * an, axis=1))
-    return angle / np.where(ok, omega, 1.0), ok
+    angle = np.arctan2(np.einsum("fk,fk->f", x, perp[seg]), np.einsum("fk,fk->f", x, an[seg]))
+    return angle / np.where(ok, omega, 1.0)[seg], ok
 
 
-def _timing(raw: np.ndarray, weights: np.ndarray, speed: np.ndarray, anchors: np.ndarray,
-            at: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def _timing(raw: np.ndarray, weights: np.ndarray, speed: np.ndarray, anchors: np.ndarray, at: np.ndarray,
+            last: np.ndarray, dt: float, seed: _Moves | None = None,
+            blur: float = 0.0) -> tuple[np.ndarray, np.ndarray, _Moves | None]:
     """Arrival and departure (fractional slots) of each stop, from a bell-shaped fit of each movement.
 
-    Movement j spans the slots between stops j and j + 1; along it the progress p(t) goes from 0 (state j)
-    to 1 (state j + 1). A minimum-jerk progress curve, started from the speed peak (duration 1.875 x
-    amplitude / peak speed), is fitted to the raw samples by weighted least squares: it uses every sample
-    of the movement, so its ends come out to a fraction of a frame. Stops with no movement between them
-    (the same state) keep their valley slot.
+    Movement j runs from stop j (first valley at[j]) to stop j + 1 (valleys up to last[j + 1]); along it
+    the progress p(t) goes from 0 (state j) to 1 (state j + 1). A minimum-jerk progress curve is fitted to
+    the raw samples by weighted least squares: it uses every sample of the movement, so its ends come out
+    to a fraction of a frame. Without a seed it starts from the speed peak (duration 1.875 x amplitude /
+    peak speed); with one (a first fit) it starts from there, its samples reach over the neighbouring
+    holds up to the seed's arrival and departure, and it may only refine the seed. `blur` (slots) is a
+    Gaussian the track was already smoothed with, taken out of the fitted span (see _BLUR_SPAN). Stops
+    with no movement between them (the same state) keep their valley slot. Returns the fit too.
     """
     arrive, depart = at.astype(float), at.astype(float)
     depart[-1] = len(raw) - 1
     if len(at) < 2:
-        return arrive, depart
-    begin, finish = at[:-1], at[1:]
+        return arrive, depart, None
+    begin, finish = at[:-1], last[1:]
     length = (finish - begin + 1).astype(float)
-    # each movement's fastest slot
-    upto = speed[:at[-1] + 1]
-    top_speed = np.maximum.reduceat(upto, begin)
-    fastest = np.flatnonzero(upto == np.repeat(top_speed, np.diff(np.append(begin, len(upto)))))
-    top = fastest[np.searchsorted(fastest, begin)]
-    amplitude = np.radians(_turn_deg(anchors[:-1], anchors[1:]))
-    duration = np.clip(1.875 * amplitude / np.maximum(top_speed * dt, 1e-9), 2.0, length)
+    if seed is None:
+        # each movement's fastest slot (between the first valleys of its stops)
+        upto = speed[:at[-1] + 1]
+        top_speed = np.maximum.reduceat(upto, begin)
+        fastest = np.flatnonzero(upto == np.repeat(top_speed, np.diff(np.append(begin, len(upto)))))
+        top = fastest[np.searchsorted(fastest, begin)]
+        amplitude = np.radians(_turn_deg(anchors[:-1], anchors[1:]))
+        duration = np.clip(1.875 * amplitude / np.maximum(top_speed * dt, 1e-9), 2.0, length)
+        t_start = top - 0.5 * duration
+    else:
+        t_start, duration = seed.t0, seed.span
+        begin = np.minimum(begin, np.floor(seed.arrive[:-1]).astype(np.int64))
+        finish = np.maximum(finish, np.ceil(seed.depart[1:]).astype(np.int64))
+        length = (finish - begin + 1).astype(float)
+        top = np.rint(t_start + 0.5 * duration).astype(np.int64)
     # fit each movement on its own neighbourhood (a long hold adds nothing but work)
     reach = np.ceil(np.maximum(1.25 * duration, 6.0)).astype(np.int64)
     lo, hi = np.maximum(begin, top - reach), np.minimum(finish, top + reach)
@@ -179,13 +210,15 @@ def _timing(raw: np.ndarray, weights: np.ndarray, speed: np.ndarray, anchors: np
     seg = np.repeat(np.arange(len(size)), size)
     starts = np.cumsum(size) - size
     frames = np.repeat(lo, size) + np.arange(len(seg)) - np.repeat(starts, size)
-    prog, ok = _progress(raw[frames], anchors[:-1][seg], anchors[1:][seg])
-    t0, span = _fit(np.clip(prog, -0.5, 1.5), weights[frames], frames.astype(float), starts,
-                    top - 0.5 * duration, duration, length)
-    good = ok[starts]
-    arrive[1:] = np.where(good, np.clip(t0 + span, begin, finish), at[1:])
-    depart[:-1] = np.where(good, np.clip(t0, begin, finish), at[:-1])
-    return arrive, depart
+    prog, good = _progress(raw[frames], anchors[:-1], anchors[1:], seg)
+    # a first fit only seeds the refit (half a slot is close enough); the refit may only refine it
+    t0, span = _fit(np.clip(prog, -0.5, 1.5), weights[frames], frames.astype(float), starts, t_start, duration,
+                    length, leash=None if seed is None else 0.25, tol=0.5 if seed is None else 0.05)
+    centre = t0 + 0.5 * span
+    half = 0.5 * np.sqrt(np.maximum(span ** 2 - _BLUR_SPAN * blur ** 2, (0.5 * span) ** 2))
+    arrive[1:] = np.where(good, np.clip(centre + half, begin, finish), at[1:])
+    depart[:-1] = np.where(good, np.clip(centre - half, begin, finish), at[:-1])
+    return arrive, depart, _Moves(t0=t0, span=span, arrive=arrive, depart=depart)
 
 
 _PAIRS = [(i, k) for i in range(4) for k in range(i, 4)]
@@ -194,13 +227,14 @@ _SYMMETRIC = np.array([[_PAIRS.index((min(i, k), max(i, k))) for k in range(4)] 
 
 
 def _fit(q: np.ndarray, w: np.ndarray, t: np.ndarray, starts: np.ndarray, t0: np.ndarray, span: np.ndarray,
-         length: np.ndarray, iterations: int = 15, damping: float = 0.01,
-         prior: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
+         length: np.ndarray, leash: float | None = None, tol: float = 0.05, iterations: int = 15,
+         damping: float = 0.01, prior: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
     """Fit q ~ a + (b - a) minimum_jerk((t - t0) / span) per segment (all at once, Levenberg-Marquardt).
 
     Segments are contiguous runs of the samples beginning at `starts`; each iterates until its step is
-    below 0.01 slot. The levels a, b are fitted too (held near 0 and 1), so that noise in the hold means
-    does not shift the movement; returns (t0, span).
+    below `tol` slots. The levels a, b are fitted too (held near 0 and 1), so that noise in the hold means
+    does not shift the movement; returns (t0, span), the given ones where the fit is not sane (or, with a
+    leash, moves the start or the end by more than leash x span: a refit only refines).
     """
     sizes = np.diff(np.append(starts, len(t)))
     theta = np.stack([t0, span, np.zeros(len(t0)), np.ones(len(t0))], axis=1)
@@ -241,10 +275,13 @@ def _fit(q: np.ndarray, w: np.ndarray, t: np.ndarray, starts: np.ndarray, t0: np
         th -= step
         th[:, 1] = np.clip(th[:, 1], 1.0, length[active])
         theta[active] = th
-        active = active[np.abs(step[:, :2]).max(axis=1) >= 1e-2]
+        active = active[np.abs(step[:, :2]).max(axis=1) >= tol]
     # a movement the curve does not describe (not one bell-shaped stroke) keeps the first estimate
     sane = np.isfinite(theta).all(axis=1) & (np.abs(theta[:, 3] - theta[:, 2] - 1.0) < 0.5) \
         & (theta[:, 1] >= np.maximum(2.0, 0.25 * span)) & (np.abs(theta[:, 0] - t0) < np.maximum(span, theta[:, 1]))
+    if leash is not None:  # a refit may move the start and the end by at most leash x the first span
+        sane &= (np.abs(theta[:, 0] - t0) <= leash * span) \
+            & (np.abs(theta[:, 0] + theta[:, 1] - t0 - span) <= leash * span)
     return np.where(sane, theta[:, 0], t0), np.where(sane, theta[:, 1], span)
 
 
@@ -264,8 +301,21 @@ def _hold_slots(arrive: np.ndarray, depart: np.ndarray, key: np.ndarray, n: int)
     return np.where(empty, np.maximum(key - 1, 0), first), np.where(empty, np.minimum(key + 1, n - 1), last)
 
 
-def _stops(sums: np.ndarray, weights: np.ndarray, grid: _Grid, p: Params) -> _Stops:
-    """Find one part's stops and each one's hold and state."""
+def _distinct(at: np.ndarray, key: np.ndarray, anchors: np.ndarray,
+              min_angle: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One stop per run of valleys that have not turned min_angle from the one before (noise in one hold).
+
+    Returns each run's first valley, key frame and anchor, and its last valley: a noisy hold has several
+    valleys, and the first may still be in the approach's slow tail, so the movement into the hold is
+    fitted up to the last.
+    """
+    first = np.concatenate([[True], _turn_deg(anchors[:-1], anchors[1:]) >= min_angle])
+    last = np.append(first[1:], True)
+    return at[first], key[first], anchors[first], at[last]
+
+
+def _stops(sums: np.ndarray, weights: np.ndarray, grid: _Grid, p: Params, blur: float = 0.0) -> _Stops:
+    """Find one part's stops and each one's hold and state (blur: slots the track was already smoothed by)."""
     sigma_slots = p.sigma / grid.dt
     x = _smooth(sums, weights, sigma_slots)
     vel = np.gradient(x, grid.dt, axis=0)
@@ -277,11 +327,12 @@ def _stops(sums: np.ndarray, weights: np.ndarray, grid: _Grid, p: Params) -> _St
     n = grid.n
     raw = np.where(weights[:, None] > 0, sums / np.where(weights > 0, weights, 1.0)[:, None], x)
     anchors = _hold_means(sums, weights, np.maximum(at - 1, 0), np.minimum(at + 1, n - 1), x, key)
-    # a stop that has not turned at least min_angle from the one before is the same stop (noise in a hold)
-    keep = np.concatenate([[True], _turn_deg(anchors[:-1], anchors[1:]) >= p.min_angle])
-    at, key, anchors = at[keep], key[keep], anchors[keep]
-    arrive, depart = _timing(raw, weights, speed, anchors, at, grid.dt)
+    at, key, anchors, last = _distinct(at, key, anchors, p.min_angle)
+    arrive, depart, first = _timing(raw, weights, speed, anchors, at, last, grid.dt, blur=blur)
     state = _hold_means(sums, weights, *_hold_slots(arrive, depart, key, n), x, key)
+    if first is not None:
+        # again, between the hold means and over whole holds, from the first fit
+        arrive, depart, _ = _timing(raw, weights, speed, state, at, last, grid.dt, first, blur)
     return _Stops(arrive=arrive, depart=depart, state=state)
 
 
@@ -353,7 +404,8 @@ def encode(motion: Motion, **params) -> Score:
             log.warning("%s: never tracked, left out of the score", part)
             continue
         sums, weights = _on_grid(grid, track, w)
-        stops = _stops(sums, weights, grid, p)
+        # the torso's rotation comes from the smoothed trunk joints: its fitted movements are that much longer
+        stops = _stops(sums, weights, grid, p, p.frame_sigma / grid.dt if part == "torso" else 0.0)
         parts[part], slots[part] = _entries(stops, grid.dt, p.rotation_step if part == "torso" else None)
     if not any(part in parts for part in ARM_PARTS):
         raise InputError("the arms are never tracked", path=motion.source or None)
