@@ -133,6 +133,17 @@ def test_any_up_axis_and_camera_placement():
     assert first.states("torso") == [0.0, 30.0]
 
 
+@pytest.mark.parametrize("start, end, turn", [(0.5, 1.0, 30.0), (0.4, 1.3, -30.0), (0.6, 1.05, 60.0)])
+def test_torso_turn_timing_allows_for_the_trunk_smoothing(start, end, turn):
+    # the rotation comes from trunk joints smoothed by frame_sigma (1.5 frames), which makes the turn look
+    # ~0.4-0.9 frame longer at each end; the fit takes that out (measured: within 0.03 frame)
+    score = encode(performed({"torso": [Entry(0, 0, rotation_deg=0.0), Entry(start, end, rotation_deg=turn)]}, 2.5))
+    entries = score.parts["torso"]
+    assert [e.rotation_deg for e in entries] == [0.0, turn]
+    assert entries[1].end == pytest.approx(end, abs=0.1 / FPS)
+    assert entries[1].start == pytest.approx(start, abs=0.1 / FPS)
+
+
 def test_torso_rotation_sign_is_positive_to_the_left():
     motion = performed({"torso": [Entry(0, 0, rotation_deg=25.0)]}, 0.5)
     assert part_tracks(motion).rotation_deg == pytest.approx(25.0, abs=1e-6)

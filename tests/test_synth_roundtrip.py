@@ -37,37 +37,55 @@ def test_noise_free_roundtrip_is_exact(seed):
     truth, observed, ag = roundtrip(seed, noise_mm=0.0, drop=0.05, inferred=0.0)
     for part in PARTS:
         assert observed.states(part) == truth.states(part), part
-    # within 2 frames, up to half a frame more where the torso turns at the same time (the body frame is
-    # lightly smoothed); merging near-simultaneous key frames (0.05 s) may move one by up to 0.75 frame more
+    # within 2 frames (measured over 1500 random scores: share within 2 frames at least 0.965, largest error
+    # 2.3 frames where the torso turns at the same time and the lightly smoothed body frame bends the arm's
+    # track); merging near-simultaneous key frames (0.05 s) moves some towards their mean (largest 2.3 too)
     motion = synthesize(truth, noise_mm=0.0, drop=0.05, inferred=0.0, seed=seed)
     unmerged = agreement(truth, encode(motion, merge=0.0))
     assert np.mean(unmerged.time_errors <= 2 * FRAME) >= 0.95
     assert unmerged.time_errors.max() <= 2.5 * FRAME
-    assert ag.time_errors.max() <= 3.25 * FRAME
+    assert ag.time_errors.max() <= 2.5 * FRAME
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seeds)
 def test_one_centimetre_roundtrip_per_score(seed):
+    # measured over 1500 random scores: fraction at least 0.85 (one score, whose head's small turns back and
+    # forth hide in the noise; the next lowest 0.91), median error at most 0.99 frame
     _, _, ag = roundtrip(seed, noise_mm=10.0, drop=0.03)
-    assert ag.fraction >= 0.85
-    assert np.median(ag.time_errors) <= 1.5 * FRAME
+    assert ag.fraction >= 0.8
+    assert np.median(ag.time_errors) <= 1.25 * FRAME
+
+
+def many_roundtrips(noise_mm: float, scores: int = 40) -> tuple[float, np.ndarray]:
+    """States given back (share) and key-frame errors (frames) over the first `scores` seeds."""
+    matched = states = observed = 0
+    errors = []
+    for seed in range(scores):
+        _, _, ag = roundtrip(seed, noise_mm=noise_mm, drop=0.03)
+        matched, states, observed = matched + ag.matched, states + ag.states, observed + ag.observed
+        errors.append(ag.time_errors[1:] / FRAME)  # the first state of each part is at 0 by construction
+    return matched / max(states, observed), np.concatenate(errors)
 
 
 def test_one_centimetre_roundtrip_over_many_scores():
-    """The issue's criterion over 40 scores: >= 99% of states back; key-frame times measured in frames."""
-    matched = states = observed = 0
-    errors = []
-    for seed in range(40):
-        _, _, ag = roundtrip(seed, noise_mm=10.0, drop=0.03)
-        matched, states, observed = matched + ag.matched, states + ag.states, observed + ag.observed
-        errors.append(ag.time_errors[1:] / FRAME)  # the first state of each part is at 0 by construction
-    errors = np.concatenate(errors)
-    assert matched / max(states, observed) >= 0.99
-    # at 1 cm noise per coordinate a hand (17 cm) or the head (15 cm) is ~5 degrees noisy per frame: most
-    # key frames are within 2 frames, the median within one (see problems/roundtrip.py for the figures)
-    assert np.median(errors) <= 1.0
-    assert np.mean(errors <= 2.0) >= 0.8
+    """The issue's criterion over 40 scores at 1 cm per coordinate: >= 99% of states back; key-frame times."""
+    share, errors = many_roundtrips(10.0)
+    assert share >= 0.99  # measured 99.7%
+    # at 1 cm per coordinate a hand (17 cm) or the head (15 cm) is ~5 degrees noisy per frame: even the
+    # Cramer-Rao bound of each segment's own track allows only ~91% within 2 frames (problems/roundtrip.py
+    # --bound); measured here: median 0.77 frame, 86.5% within 2 frames
+    assert np.median(errors) <= 0.85
+    assert np.mean(errors <= 2.0) >= 0.85
+
+
+def test_one_centimetre_rms_roundtrip_over_many_scores():
+    """1 cm of 3-D RMS noise (5.8 mm per coordinate) over 40 scores: every state back, most within 2 frames."""
+    share, errors = many_roundtrips(5.8)
+    assert share >= 0.995  # measured 100%
+    # measured: median 0.45 frame, 96.4% within 2 frames (the bound over 100 scores: 98.2% for the segments)
+    assert np.median(errors) <= 0.5
+    assert np.mean(errors <= 2.0) >= 0.95
 
 
 def test_random_scores_are_plausible():
