@@ -28,7 +28,9 @@ from .notation import SEGMENTS
 
 log = logging.getLogger(__name__)
 
-ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
+# robots/ of a source checkout, or its copy inside an installed package (pyproject's package-dir)
+ROBOTS_DIR = next((d for d in (Path(__file__).resolve().parent / "robots", Path(__file__).resolve().parent.parent / "robots")
+                   if d.is_dir()), Path(__file__).resolve().parent.parent / "robots")
 ERD_PREFIX = "example-robot-data:"
 # Fallbacks where neither the URDF nor the TOML's [defaults] give a value.
 DEFAULT_VELOCITY = 3.0  # rad/s
