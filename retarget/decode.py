@@ -9,6 +9,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import coal
+import daqp
 import numpy as np
 import pinocchio as pin
 import qpsolvers
@@ -134,13 +135,14 @@ class Decoder:
         self.upper = robot.limits.upper
         n = robot.dof
         self.W = np.ones(n)
+        self._diagonal = self.rest_weight * self.W + self.damping
         self.yaw_index, self.yaw_sign = self._yaw()
+        self._yaw_weight = float(np.sqrt(torso_weight))
         self.collision = (SelfCollision(robot, margin=margin, activation=activation)
                           if collision and robot.collision_model is not None else None)
         # does any decoded joint move the chest frame (then targets turn with it and enter the Jacobian)?
         body_support = set(robot.model.supports[robot.model.frames[robot.body_frame].parentJoint])
         self.body_moves = any(robot.model.getJointId(j) in body_support for j in robot.joint_names)
-        self._setup_frames()
         self.arms = {side: [f"{side}_{p}" for p in ("upper_arm", "forearm")] for side in ("left", "right")
                      if all(f"{side}_{p}" in robot.parts for p in ("upper_arm", "forearm"))}
         self.arm_index = {side: self._arm_joints(parts) for side, parts in self.arms.items()}
@@ -169,67 +171,69 @@ class Decoder:
                for j in m.supports[m.frames[fb].parentJoint] if j not in body}
         return np.array([i for i, n in enumerate(r.joint_names) if m.getJointId(n) in ids], dtype=int)
 
-    def _setup_frames(self) -> None:
-        """Per part-frame column masks, so that all segment Jacobians come from one pass over data.J."""
-        r = self.robot
-        m = r.model
-        frames = sorted({f for pair in r.part_frames.values() for f in pair} | {r.body_frame})
-        self.frames = np.array(frames, dtype=int)
-        self.slot = {f: i for i, f in enumerate(frames)}
-        joints = [m.getJointId(j) for j in r.joint_names]
-        self.mask = np.array([[j in set(m.supports[m.frames[f].parentJoint]) for j in joints] for f in frames], float)
-
     def _task(self, targets: dict[str, np.ndarray]) -> tuple:
         """Index arrays of one solve's targets: part names, frames used, segment ends into them, target matrix."""
         parts = list(targets)
-        ends = [self.slot[f] for p in parts for f in self.robot.part_frames[p]]
-        used = sorted(set(ends))
-        where = {slot: i for i, slot in enumerate(used)}
+        ends = [f for p in parts for f in self.robot.part_frames[p]]
+        frames = sorted(set(ends))
+        where = {f: i for i, f in enumerate(frames)}
         ia = np.array([where[e] for e in ends[0::2]], dtype=int)
         ib = np.array([where[e] for e in ends[1::2]], dtype=int)
         T = np.array([targets[p] for p in parts]).reshape(len(parts), 3)
-        return parts, [int(self.frames[u]) for u in used], np.array(used, dtype=int), ia, ib, T
+        return parts, frames, ia, ib, T
 
     def _evaluate(self, q: np.ndarray, targets: dict[str, np.ndarray] | tuple, yaw: float | None,
                   jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """Stacked residual and its Jacobian over joint_names at q (torso row weighted)."""
+        task = targets if isinstance(targets, tuple) else self._task(targets)
+        res, at = self._residual(q, task, yaw)
+        return res, self._jacobian(task, at) if jacobian else None
+
+    def _residual(self, q: np.ndarray, task: tuple, yaw: float | None) -> tuple[np.ndarray, tuple]:
+        """Stacked residual at q, and what its Jacobian reuses (the joint Jacobians are computed too: a line
+        search trial that is accepted needs them, and they cost no more than the kinematics alone)."""
         r = self.robot
         m, d = r.model, r.data
-        parts, frames, used, ia, ib, T = targets if isinstance(targets, tuple) else self._task(targets)
-        full = r.full_q(q)
-        if jacobian:
-            pin.computeJointJacobians(m, d, full)
-            pin.updateFramePlacements(m, d)
-        else:
-            pin.framesForwardKinematics(m, d, full)
-        rb = d.oMf[r.body_frame].rotation @ r.body_axes
+        parts, frames, ia, ib, T = task
+        pin.computeJointJacobians(m, d, r.full_q(q))
+        pin.updateFramePlacements(m, d)
+        oMf = d.oMf
         k = 3 * len(parts)
-        res = np.zeros(k + (1 if yaw is not None and self.yaw_index is not None else 0))
-        jac = np.zeros((len(res), r.dof)) if jacobian else None
+        res = np.empty(k + (1 if yaw is not None and self.yaw_index is not None else 0))
+        u = length = dw = None
         if parts:
-            pos = np.array([d.oMf[f].translation for f in frames])
+            rb = oMf[r.body_frame].rotation @ r.body_axes
+            pos = np.array([oMf[f].translation for f in frames])
             seg = pos[ib] - pos[ia]
             length = np.sqrt(np.einsum("ij,ij->i", seg, seg))
             u = seg / length[:, None]
             dw = T @ rb.T
             res[:k] = (u - dw).ravel()
-            if jacobian:
-                J = d.J[:, r.idx_v]
-                # linear Jacobian of each frame origin: v + w x p, only over the joints that support it
-                lin = (J[:3][None, :, :] - _cross_columns(pos, J[3:])) * self.mask[used][:, None, :]
-                dj = (lin[ib] - lin[ia]) / length[:, None, None]
-                ju = dj - u[:, :, None] * np.einsum("ki,kij->kj", u, dj)[:, None, :]
-                if self.body_moves:
-                    wb = J[3:] * self.mask[self.slot[r.body_frame]]
-                    ju += _cross_columns(dw, wb)
-                jac[:k] = ju.reshape(-1, r.dof)
         if len(res) > k:
             i = self.yaw_index
-            w = np.sqrt(self.torso_weight)
-            res[-1] = w * (self.yaw_sign * (q[i] - r.rest[i]) - yaw)
-            if jacobian:
-                jac[-1, i] = w * self.yaw_sign
-        return res, jac
+            res[k] = self._yaw_weight * (self.yaw_sign * (q[i] - r.rest[i]) - yaw)
+        return res, (len(res), u, length, dw)
+
+    def _jacobian(self, task: tuple, at: tuple) -> np.ndarray:
+        """The residual's Jacobian over joint_names, from the joint Jacobians _residual left in the data."""
+        r = self.robot
+        m, d = r.model, r.data
+        parts, frames, ia, ib, T = task
+        rows, u, length, dw = at
+        k = 3 * len(parts)
+        jac = np.zeros((rows, r.dof))
+        if parts:
+            # linear Jacobian of each frame origin (Pinocchio masks the joints that do not support it)
+            lin = np.array([pin.getFrameJacobian(m, d, f, LWA)[:3] for f in frames])[:, :, r.idx_v]
+            # d u = (I - u u^T) / |seg| d seg
+            proj = (_EYE3 - u[:, :, None] * u[:, None, :]) / length[:, None, None]
+            ju = proj @ (lin[ib] - lin[ia])
+            if self.body_moves:  # the target turns with the chest: d(u - R t) = d u + (R t) x w
+                ju += np.einsum("pj,ijk->pik", dw, _LEVI_CIVITA) @ pin.getFrameJacobian(m, d, r.body_frame, LWA)[3:, r.idx_v]
+            jac[:k] = ju.reshape(-1, r.dof)
+        if rows > k:
+            jac[k, self.yaw_index] = self._yaw_weight * self.yaw_sign
+        return jac
 
     def _cost(self, q: np.ndarray, residual: np.ndarray) -> float:
         """The merit: task residuals plus the rest-posture term."""
@@ -257,21 +261,19 @@ class Decoder:
         """Solve without collision rows; where that pose collides, solve again from the start with the rows."""
         sol = self._gauss_newton(targets, start, yaw, collide=False, keep=keep)
         col = self.collision
-        if col is not None and col.min_distance(self.robot.full_q(sol.q), within=0.0) < 0.0:
+        if col is not None and col.collides(self.robot.full_q(sol.q)):
             sol = self._gauss_newton(targets, start, yaw, collide=True, keep=keep)
         return sol
 
     def _missed_sides(self, q: np.ndarray, cells: dict[str, Symbol]) -> list[str]:
         """Arms with a part whose achieved cell differs from its target cell."""
+        named = [(side, p) for side, parts in self.arms.items() for p in parts if p in cells]
+        if not named:
+            return []
         dirs = self.robot.segment_directions(q)
-        missed = []
-        for side, parts in self.arms.items():
-            named = [p for p in parts if p in cells]
-            if named:
-                got = _cell_keys(np.array([dirs[p] for p in named]))
-                if any(int(g) != _symbol_key(cells[p]) for g, p in zip(got, named)):
-                    missed.append(side)
-        return missed
+        got = _cell_keys(np.array([dirs[p] for _, p in named]))
+        missed = {side for (side, p), g in zip(named, got) if int(g) != _symbol_key(cells[p])}
+        return [side for side in self.arms if side in missed]
 
     def _reseed(self, side: str, sol: Solution, targets: dict[str, np.ndarray], yaw: float | None,
                 cells: dict[str, Symbol]) -> Solution:
@@ -297,7 +299,7 @@ class Decoder:
         for seed, in_cells in starts:
             start = sol.q.copy()
             start[idx] = seed[idx]
-            if col is not None and col.min_distance(self.robot.full_q(start)) < 0.0:
+            if col is not None and col.collides(self.robot.full_q(start)):
                 continue
             for keep in ((None, {p: cells[p] for p in parts}) if in_cells else (None,)):
                 trial = self._solve_from(targets, start, yaw, keep=keep)
@@ -350,18 +352,21 @@ class Decoder:
         n = len(q)
         col = self.collision if collide else None
         task = self._task(targets)
-        res, jac = self._evaluate(q, task, yaw)
+        res, at = self._residual(q, task, yaw)
+        jac = self._jacobian(task, at)
         G, h, dmin = self._rows(q, targets, res, jac, col, keep)
         f = self._cost(q, res)
         radius = self.trust_radius
-        mu, lam = self.rest_weight, self.damping
+        mu = self.rest_weight
+        diag = np.diag_indices(n)
+        rest = self.robot.rest
         converged = False
         it = 0
         stalled = 0
         for it in range(1, self.max_iter + 1):
             H = jac.T @ jac
-            H[np.diag_indices(n)] += mu * self.W + lam
-            g = jac.T @ res + mu * self.W * (q - self.robot.rest)
+            H[diag] += self._diagonal
+            g = jac.T @ res + mu * self.W * (q - rest)
             lb = np.maximum(self.lower - q, -radius)
             ub = np.minimum(self.upper - q, radius)
             dq = self._qp(H, g, G, h, lb, ub)
@@ -374,9 +379,9 @@ class Decoder:
                 continue
             # predicted decrease of the Gauss-Newton model (without the Levenberg term)
             lin = res + jac @ dq
-            e_new = q + dq - self.robot.rest
+            e_new = q + dq - rest
             pred = f - float(lin @ lin + mu * (self.W * e_new) @ e_new)
-            step = float(np.max(np.abs(dq))) if n else 0.0
+            step = float(np.abs(dq).max()) if n else 0.0
             if pred <= self.tol + self.rtol * f or step < 1e-10:
                 converged = True
                 break
@@ -384,12 +389,11 @@ class Decoder:
             jdq = jac @ dq
             alpha, accepted = 1.0, False
             while alpha * step > 1e-9:
-                q_new = np.clip(q + alpha * dq, self.lower, self.upper)
-                # the full step usually holds: evaluate its Jacobian at once; backtracked trials need no Jacobian
-                res_new, jac_new = self._evaluate(q_new, task, yaw, jacobian=alpha == 1.0)
+                q_new = np.minimum(np.maximum(q + alpha * dq, self.lower), self.upper)
+                res_new, at = self._residual(q_new, task, yaw)
                 f_new = self._cost(q_new, res_new)
                 lin = res + alpha * jdq
-                e_new = q + alpha * dq - self.robot.rest
+                e_new = q + alpha * dq - rest
                 rho = (f - f_new) / max(f - float(lin @ lin + mu * (self.W * e_new) @ e_new), 1e-300)
                 closest = None
                 if rho > 1e-4 and col is not None:
@@ -408,7 +412,7 @@ class Decoder:
                 break
             stalled = stalled + 1 if f - f_new < self.stall * f else 0
             q, res, f = q_new, res_new, f_new
-            jac = jac_new if alpha == 1.0 else self._evaluate(q, task, yaw)[1]
+            jac = self._jacobian(task, at)
             if col is not None or keep:
                 G, h, dmin = self._rows(q, targets, res, jac, col, keep, closest)
             if stalled >= 3:  # large-residual tail: Gauss-Newton creeps; the pose no longer changes its cells
@@ -443,7 +447,13 @@ class Decoder:
         return np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows]), dmin
 
     def _qp(self, H, g, G, h, lb, ub) -> np.ndarray | None:
-        """One step's bounded QP."""
+        """One step's bounded QP (daqp called directly: qpsolvers' conversions cost more than these small QPs)."""
+        if self.solver == "daqp":
+            n = len(g)
+            A, upper, lower = (np.zeros((0, n)), ub, lb) if G is None else (
+                G, np.concatenate([ub, h]), np.concatenate([lb, np.full(len(h), -1e30)]))
+            x, _, exitflag, _ = daqp.solve(H, g, A, upper, lower, np.zeros(len(upper), dtype=np.intc))
+            return x if exitflag > 0 else None
         try:
             return qpsolvers.solve_qp(H, g, G, h, lb=lb, ub=ub, solver=self.solver)
         except Exception as exc:  # solver backends raise their own error types
@@ -495,15 +505,11 @@ def _cell_halfspaces(sym: Symbol, inset_deg: float = 1.0) -> tuple[np.ndarray, n
     return normals, offsets
 
 
-def _cross_columns(p: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """[k, 3, n]: p_k x w[:, j] for [k, 3] vectors p and the [3, n] columns w."""
-    px, py, pz = p[:, 0, None], p[:, 1, None], p[:, 2, None]
-    return np.stack([py * w[2] - pz * w[1], pz * w[0] - px * w[2], px * w[1] - py * w[0]], axis=1)
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrix: _skew(a) @ b == a x b."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+_EYE3 = np.eye(3)
+# eps[i, j, k]: (a x b)_i = eps[i, j, k] a_j b_k
+_LEVI_CIVITA = np.zeros((3, 3, 3))
+for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _LEVI_CIVITA[_i, _j, _k], _LEVI_CIVITA[_i, _k, _j] = 1.0, -1.0
 
 
 class SelfCollision:
@@ -511,7 +517,8 @@ class SelfCollision:
 
     Only arm-vs-body and arm-vs-arm pairs are checked (legs are not part of the body here), meshes become convex
     hulls (fast GJK), pairs closer than the margin at the rest pose or between adjacent links are left out (they
-    cannot be separated), a bounding-sphere test skips far pairs, and only pairs closer than `activation` give rows.
+    cannot be separated), coal's collision test with a security margin (cheaper than a distance) picks the pairs
+    worth an exact distance, and only pairs closer than `activation` give rows.
     """
 
     def __init__(self, robot: RobotModel, margin: float = 0.01, activation: float = 0.06) -> None:
@@ -531,17 +538,6 @@ class SelfCollision:
         candidates += [(a, b) for a in groups["right"] for b in groups["body"]]
         parents = robot.model.parents
         objs = gm.geometryObjects
-        self.centre = np.array([np.asarray(o.geometry.aabb_center) for o in objs]).reshape(-1, 3)
-        self.radius = np.array([o.geometry.aabb_radius for o in objs])
-        # bounding capsules (segment along the local box's longest side), tighter than spheres for long links
-        self.axis = np.zeros((len(objs), 3))
-        self.capsule_radius = np.zeros(len(objs))
-        for i, o in enumerate(objs):
-            box = o.geometry.aabb_local
-            half = 0.5 * (np.asarray(box.max_) - np.asarray(box.min_))
-            k = int(np.argmax(half))
-            self.axis[i, k] = half[k]
-            self.capsule_radius[i] = np.linalg.norm(np.delete(half, k))
         self.geom_data = pin.GeometryData(gm)
         self.pairs: list[tuple[int, int]] = []
         pin.framesForwardKinematics(robot.model, robot.data, robot.q_rest_full)
@@ -555,14 +551,9 @@ class SelfCollision:
         gm.removeAllCollisionPairs()
         for a, b in self.pairs:
             gm.addCollisionPair(pin.CollisionPair(a, b))
-        self.geom_data = pin.GeometryData(gm)
-        self.first = np.array([a for a, _ in self.pairs], dtype=int)
-        self.second = np.array([b for _, b in self.pairs], dtype=int)
         self.joint_of = [int(o.parentJoint) for o in objs]
-        used = sorted(set(self.first) | set(self.second))
-        self.used = [int(i) for i in used]
-        self.used_index = np.zeros(len(objs), dtype=int)
-        self.used_index[used] = np.arange(len(used))
+        self._flagging: dict[float, pin.GeometryData] = {}
+        self._broad = None
 
     def _groups(self) -> dict[str, list[int]]:
         """Geometry indices of each arm, and of the body: the links carrying the chest (torso, pelvis) and the head."""
@@ -587,29 +578,43 @@ class SelfCollision:
                 groups["body"].append(i)
         return groups
 
-    def _closest(self, q_full: np.ndarray, within: float) -> tuple[np.ndarray, list]:
-        """Indices of pairs whose bounding capsules come within `within`, and their exact distance results."""
+    def _placed(self, q_full: np.ndarray, within: float) -> pin.GeometryData:
+        """Geometry data at q whose collision requests flag every pair closer than `within` (one per margin)."""
         r = self.robot
+        gd = self._flagging.get(within)
+        if gd is None:
+            gd = self._flagging[within] = pin.GeometryData(self.geom_model)
+            for req in gd.collisionRequests:
+                req.security_margin = within
+        pin.framesForwardKinematics(r.model, r.data, q_full)
+        pin.updateGeometryPlacements(r.model, r.data, self.geom_model, gd)
+        return gd
+
+    def _closest(self, q_full: np.ndarray, within: float) -> tuple[np.ndarray, list]:
+        """Indices of pairs closer than `within` (coal's margin test), and their exact distance results."""
         if not self.pairs:
             return np.zeros(0, dtype=int), []
-        pin.framesForwardKinematics(r.model, r.data, q_full)
-        pin.updateGeometryPlacements(r.model, r.data, self.geom_model, self.geom_data)
-        omg = self.geom_data.oMg
-        rot = np.array([omg[i].rotation for i in self.used])
-        trans = np.array([omg[i].translation for i in self.used])
-        centres = (np.einsum("kij,kj->ki", rot, self.centre[self.used]) + trans)[self.used_index]
-        axes = np.einsum("kij,kj->ki", rot, self.axis[self.used])[self.used_index]
-        a, b = self.first, self.second
-        gap = _segment_distance(centres[a] - axes[a], centres[a] + axes[a], centres[b] - axes[b], centres[b] + axes[b])
-        gap -= self.capsule_radius[a] + self.capsule_radius[b]
-        near = np.flatnonzero(gap < within)
-        objs = self.geom_model.geometryObjects
-        results = [pin.computeDistance(self.geom_model, self.geom_data, int(k)) for k in near]
-        return near, results
+        gd = self._placed(q_full, within)
+        pin.computeCollisions(self.geom_model, gd, False)
+        near = [k for k, res in enumerate(gd.collisionResults) if res.isCollision()]
+        return np.array(near, dtype=int), [pin.computeDistance(self.geom_model, gd, k) for k in near]
+
+    def collides(self, q_full: np.ndarray) -> bool:
+        """Whether some checked pair penetrates: a broad-phase boolean test (bounding boxes first, stopping at the
+        first hit; several times cheaper than testing every pair), then exact distances where it hits."""
+        if not self.pairs:
+            return False
+        gd = self._placed(q_full, _TOUCH)
+        if self._broad is None:
+            self._broad = pin.BroadPhaseManager_NaiveCollisionManager(self.robot.model, self.geom_model, gd)
+        self._broad.update(False)
+        if not pin.computeCollisions(self._broad, True):
+            return False
+        return self.min_distance(q_full, within=_TOUCH) < 0.0
 
     def min_distance(self, q_full: np.ndarray, within: float | None = None) -> float:
-        """Smallest signed distance over the checked pairs closer than `within` (default: activation) by their
-        bounding spheres (metres; negative = penetration; inf when none is that close)."""
+        """Smallest signed distance over the checked pairs closer than `within` (default: activation; metres,
+        negative = penetration; inf when none is that close)."""
         _, results = self._closest(q_full, self.activation if within is None else within)
         return min((res.min_distance for res in results), default=float("inf"))
 
@@ -620,68 +625,37 @@ class SelfCollision:
         r = self.robot
         full = r.full_q(q)
         near, results = closest if closest is not None else self._closest(full, self.activation)
-        close = [(k, _result(res)) for k, res in zip(near, results) if res.min_distance < self.activation]
+        close = [(k, res) for k, res in zip(near, results) if res.min_distance < self.activation]
         if not close:
             return None, None, float("inf")
         if closest is None:
             pin.computeJointJacobians(r.model, r.data, full)
-        jcache: dict[int, np.ndarray] = {}
-        G, h = [], []
-        for k, (dist, p1, p2, normal) in close:
-            a, b = self.pairs[k]
-            j1 = self._point_jacobian(self.joint_of[a], p1, jcache)
-            j2 = self._point_jacobian(self.joint_of[b], p2, jcache)
-            G.append(-(normal @ (j2 - j1)))
-            h.append(dist - self.margin)
-        return np.array(G), np.array(h), float(min(h) + self.margin)
-
-    def _point_jacobian(self, joint: int, point: np.ndarray, cache: dict[int, np.ndarray]) -> np.ndarray:
-        """Linear Jacobian over joint_names of a point fixed to a joint's body (world coordinates)."""
-        r = self.robot
-        if joint == 0:
-            return np.zeros((3, r.dof))
-        if joint not in cache:
-            cache[joint] = pin.getJointJacobian(r.model, r.data, joint, LWA)[:, r.idx_v]
-        j = cache[joint]
-        return j[:3] - _skew(point - r.data.oMi[joint].translation) @ j[3:]
+        dist = np.array([res.min_distance for _, res in close])
+        p1 = np.array([res.getNearestPoint1() for _, res in close])
+        p2 = np.array([res.getNearestPoint2() for _, res in close])
+        normal = np.array([res.normal for _, res in close])
+        # apart: the unit vector between the witness points (object 1 to object 2); touching: coal's normal
+        gap = p2 - p1
+        apart = dist > 1e-9
+        normal[apart] = gap[apart] / np.linalg.norm(gap[apart], axis=1, keepdims=True)
+        j1 = [self.joint_of[self.pairs[k][0]] for k, _ in close]
+        j2 = [self.joint_of[self.pairs[k][1]] for k, _ in close]
+        # n . (linear velocity of a point p on joint j) = [n, (p - o_j) x n] . (v_j, w_j)
+        joints = sorted(set(j1) | set(j2))
+        slot = {j: i for i, j in enumerate(joints)}
+        jac = np.array([pin.getJointJacobian(r.model, r.data, j, LWA)[:, r.idx_v] if j else np.zeros((6, r.dof))
+                        for j in joints])
+        origin = np.array([r.data.oMi[j].translation for j in joints])
+        s1 = [slot[j] for j in j1]
+        s2 = [slot[j] for j in j2]
+        c1 = np.hstack([normal, np.cross(p1 - origin[s1], normal)])
+        c2 = np.hstack([normal, np.cross(p2 - origin[s2], normal)])
+        G = np.einsum("mi,mij->mj", c1, jac[s1]) - np.einsum("mi,mij->mj", c2, jac[s2])
+        return G, dist - self.margin, float(dist.min())
 
 
 _DIST_REQUEST = coal.DistanceRequest()
-
-
-def _segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
-    """Distance between segments p0-p1 and q0-q1, row by row ([N, 3] each; Ericson's clamped closest points)."""
-    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
-    a = np.einsum("ij,ij->i", d1, d1)
-    e = np.einsum("ij,ij->i", d2, d2)
-    f = np.einsum("ij,ij->i", d2, r)
-    c = np.einsum("ij,ij->i", d1, r)
-    b = np.einsum("ij,ij->i", d1, d2)
-    pa, pe = a > 1e-12, e > 1e-12
-    sa, se = np.where(pa, a, 1.0), np.where(pe, e, 1.0)
-    denom = a * e - b * b
-    s = np.where(denom > 1e-12 * np.maximum(a * e, 1e-300), np.clip((b * f - c * e) / np.where(denom > 0, denom, 1.0), 0, 1), 0.0)
-    t = (b * s + f) / se
-    s = np.where(t < 0.0, np.clip(-c / sa, 0, 1), np.where(t > 1.0, np.clip((b - c) / sa, 0, 1), s))
-    t = np.clip(t, 0.0, 1.0)
-    # degenerate segments (points)
-    s = np.where(~pe, np.clip(-c / sa, 0, 1), s)
-    t = np.where(~pe, 0.0, t)
-    s = np.where(~pa, 0.0, s)
-    t = np.where(~pa, np.clip(f / se, 0, 1), t)
-    t = np.where(~pa & ~pe, 0.0, t)
-    gap = (p0 + d1 * s[:, None]) - (q0 + d2 * t[:, None])
-    return np.sqrt(np.einsum("ij,ij->i", gap, gap))
-
-
-def _result(res) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-    """Signed distance, witness points and unit normal (object 1 to object 2) of a coal DistanceResult."""
-    p1, p2 = res.getNearestPoint1(), res.getNearestPoint2()
-    normal = res.normal
-    if res.min_distance > 1e-9:
-        gap = p2 - p1
-        normal = gap / np.sqrt(gap @ gap)
-    return res.min_distance, p1, p2, normal
+_TOUCH = 1e-6  # security margin of the penetration test: pairs this close get an exact distance
 
 
 def coal_distance(g1, m1: pin.SE3, g2, m2: pin.SE3) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
