@@ -103,6 +103,9 @@ def pose(score: Score, times: np.ndarray, min_move_time: float = 0.4) -> dict[st
     """Noise-free joint positions [T, 3] in the chest frame of the skeleton performing the score."""
     T = len(times)
     d = {part: _direction_track(score.parts.get(part, []), REST[part], times, min_move_time) for part in REST}
+    for side in ("left", "right"):  # a score without a hand column: the hand continues the forearm
+        if not any(e.symbol is not None for e in score.parts.get(f"{side}_hand", [])):
+            d[f"{side}_hand"] = d[f"{side}_forearm"]
     joints: dict[str, np.ndarray] = {}
     for side, sign in (("left", 1.0), ("right", -1.0)):
         shoulder = np.tile([0.0, sign * SHOULDER_HALF_WIDTH, 0.0], (T, 1))

@@ -207,3 +207,15 @@ def test_cli_errors_are_one_line(tmp_path):
         assert done.stderr.startswith("retarget: error:") and needle in done.stderr
         assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
     assert not (tmp_path / "c.csv").exists()
+
+
+def test_a_score_without_hand_columns_keeps_the_hands_in_line_with_the_forearms():
+    from retarget.synth import pose
+
+    score = Score(parts={"right_forearm": [Entry(0, 0, Symbol("place", "low")), Entry(0.2, 1.0, Symbol("right", "high"))]})
+    times = np.linspace(0.0, 1.5, 46)
+    joints = pose(score, times)
+    forearm = joints["wrist_right"] - joints["elbow_right"]
+    hand = joints["hand_tip_right"] - joints["wrist_right"]
+    cos = np.sum(forearm * hand, axis=1) / (np.linalg.norm(forearm, axis=1) * np.linalg.norm(hand, axis=1))
+    assert np.allclose(cos, 1.0)
