@@ -111,7 +111,7 @@ class Decoder:
 
     def __init__(self, robot: RobotModel, *, solver: str | None = None, rest_weight: float = 1e-3,
                  damping: float = 1e-4, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 2e-5,
-                 rtol: float = 1e-6, stall: float = 1e-4,
+                 rtol: float = 1e-6, stall: float = 1e-4, settle: float = 5.0,
                  trust_radius: float = 0.6, collision: bool = True, margin: float = 0.01,
                  activation: float = 0.04, seed_samples: int = 6000, seeds_per_cell: int = 4) -> None:
         self.robot = robot
@@ -130,12 +130,14 @@ class Decoder:
         self.tol = tol
         self.rtol = rtol
         self.stall = stall
+        self.settle = settle
         self.trust_radius = trust_radius
         self.lower = robot.limits.lower
         self.upper = robot.limits.upper
         n = robot.dof
         self.W = np.ones(n)
-        self._diagonal = self.rest_weight * self.W + self.damping
+        self._rest_w = self.rest_weight * self.W   # per-joint weights of the rest term
+        self._hessian_diag = np.diag(self._rest_w + self.damping)
         self.yaw_index, self.yaw_sign = self._yaw()
         self._yaw_weight = float(np.sqrt(torso_weight))
         self.collision = (SelfCollision(robot, margin=margin, activation=activation)
@@ -229,7 +231,8 @@ class Decoder:
             proj = (_EYE3 - u[:, :, None] * u[:, None, :]) / length[:, None, None]
             ju = proj @ (lin[ib] - lin[ia])
             if self.body_moves:  # the target turns with the chest: d(u - R t) = d u + (R t) x w
-                ju += np.einsum("pj,ijk->pik", dw, _LEVI_CIVITA) @ pin.getFrameJacobian(m, d, r.body_frame, LWA)[3:, r.idx_v]
+                skew = (dw @ _LEVI_CIVITA).reshape(-1, 3, 3)
+                ju += skew @ pin.getFrameJacobian(m, d, r.body_frame, LWA)[3:, r.idx_v]
             jac[:k] = ju.reshape(-1, r.dof)
         if rows > k:
             jac[k, self.yaw_index] = self._yaw_weight * self.yaw_sign
@@ -238,7 +241,7 @@ class Decoder:
     def _cost(self, q: np.ndarray, residual: np.ndarray) -> float:
         """The merit: task residuals plus the rest-posture term."""
         e = q - self.robot.rest
-        return float(residual @ residual + self.rest_weight * (self.W * e) @ e)
+        return float(residual @ residual + (self._rest_w * e) @ e)
 
     def solve(self, targets: dict[str, np.ndarray], q0: np.ndarray, yaw: float | None = None,
               cells: dict[str, Symbol] | None = None) -> Solution:
@@ -270,8 +273,11 @@ class Decoder:
         named = [(side, p) for side, parts in self.arms.items() for p in parts if p in cells]
         if not named:
             return []
-        dirs = self.robot.segment_directions(q)
-        got = _cell_keys(np.array([dirs[p] for _, p in named]))
+        r = self.robot
+        pin.framesForwardKinematics(r.model, r.data, r.full_q(q))
+        oMf = r.data.oMf
+        seg = np.array([oMf[r.part_frames[p][1]].translation - oMf[r.part_frames[p][0]].translation for _, p in named])
+        got = _cell_keys(seg @ (oMf[r.body_frame].rotation @ r.body_axes))  # rows: body-frame segment vectors
         missed = {side for (side, p), g in zip(named, got) if int(g) != _symbol_key(cells[p])}
         return [side for side in self.arms if side in missed]
 
@@ -357,16 +363,15 @@ class Decoder:
         G, h, dmin = self._rows(q, targets, res, jac, col, keep)
         f = self._cost(q, res)
         radius = self.trust_radius
-        mu = self.rest_weight
-        diag = np.diag_indices(n)
+        w = self._rest_w
         rest = self.robot.rest
+        debug = log.isEnabledFor(logging.DEBUG)
         converged = False
         it = 0
         stalled = 0
         for it in range(1, self.max_iter + 1):
-            H = jac.T @ jac
-            H[diag] += self._diagonal
-            g = jac.T @ res + mu * self.W * (q - rest)
+            H = jac.T @ jac + self._hessian_diag
+            g = jac.T @ res + w * (q - rest)
             lb = np.maximum(self.lower - q, -radius)
             ub = np.minimum(self.upper - q, radius)
             dq = self._qp(H, g, G, h, lb, ub)
@@ -380,7 +385,7 @@ class Decoder:
             # predicted decrease of the Gauss-Newton model (without the Levenberg term)
             lin = res + jac @ dq
             e_new = q + dq - rest
-            pred = f - float(lin @ lin + mu * (self.W * e_new) @ e_new)
+            pred = f - float(lin @ lin + (w * e_new) @ e_new)
             step = float(np.abs(dq).max()) if n else 0.0
             if pred <= self.tol + self.rtol * f or step < 1e-10:
                 converged = True
@@ -394,15 +399,16 @@ class Decoder:
                 f_new = self._cost(q_new, res_new)
                 lin = res + alpha * jdq
                 e_new = q + alpha * dq - rest
-                rho = (f - f_new) / max(f - float(lin @ lin + mu * (self.W * e_new) @ e_new), 1e-300)
+                rho = (f - f_new) / max(f - float(lin @ lin + (w * e_new) @ e_new), 1e-300)
                 closest = None
                 if rho > 1e-4 and col is not None:
                     closest = col._closest(self.robot.full_q(q_new), col.activation)
                     floor = 0.0 if dmin >= 0.0 else dmin - 1e-9
                     if min((res.min_distance for res in closest[1]), default=float("inf")) < floor:
                         rho = -1.0  # the step went into (or deeper into) a collision
-                log.debug("iteration %d: cost %.3e, predicted %.3e, ratio %.3f, step %.3e, radius %.3e",
-                          it, f, pred, rho, alpha * step, radius)
+                if debug:
+                    log.debug("iteration %d: cost %.3e, predicted %.3e, ratio %.3f, step %.3e, radius %.3e",
+                              it, f, pred, rho, alpha * step, radius)
                 if rho > 1e-4:
                     accepted = True
                     break
@@ -411,7 +417,11 @@ class Decoder:
                 converged = True
                 break
             stalled = stalled + 1 if f - f_new < self.stall * f else 0
+            done = alpha == 1.0 and 0.5 < rho < 2.0 and f - f_new <= self.settle * (self.tol + self.rtol * f)
             q, res, f = q_new, res_new, f_new
+            if done:
+                converged = True
+                break
             jac = self._jacobian(task, at)
             if col is not None or keep:
                 G, h, dmin = self._rows(q, targets, res, jac, col, keep, closest)
@@ -506,10 +516,11 @@ def _cell_halfspaces(sym: Symbol, inset_deg: float = 1.0) -> tuple[np.ndarray, n
 
 
 _EYE3 = np.eye(3)
-# eps[i, j, k]: (a x b)_i = eps[i, j, k] a_j b_k
+# [3, 9]: (a @ _LEVI_CIVITA).reshape(3, 3) is the cross-product matrix of a (eps[i, j, k] a_j, laid out [j, 3 i + k])
 _LEVI_CIVITA = np.zeros((3, 3, 3))
 for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-    _LEVI_CIVITA[_i, _j, _k], _LEVI_CIVITA[_i, _k, _j] = 1.0, -1.0
+    _LEVI_CIVITA[_j, _i, _k], _LEVI_CIVITA[_k, _i, _j] = 1.0, -1.0
+_LEVI_CIVITA = _LEVI_CIVITA.reshape(3, 9)
 
 
 class SelfCollision:
