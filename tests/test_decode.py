@@ -8,6 +8,7 @@ from functools import lru_cache
 
 import numpy as np
 import pytest
+import qpsolvers
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -74,6 +75,34 @@ def test_collision_rows_match_distance_changes():
     k = min(d0, key=d0.get)
     # the linearised distance (-G dq) predicts the change of the closest pair to first order
     assert abs((d1[k] - d0[k]) - (-G[rows.index(k)] @ dq)) < 2e-6
+
+
+def test_penetration_test_agrees_with_exact_distances():
+    """The broad-phase boolean test says "collides" exactly where some checked pair's signed distance is negative."""
+    r = robot("g1")
+    col = decoder("g1").collision
+    rng = np.random.default_rng(7)
+    verdicts = []
+    for _ in range(80):
+        full = r.full_q(rng.uniform(r.limits.lower, r.limits.upper))
+        verdicts.append(col.collides(full))
+        assert verdicts[-1] == (col.min_distance(full) < 0.0)
+    assert any(verdicts) and not all(verdicts)
+
+
+def test_direct_daqp_steps_match_qpsolvers():
+    """The decoder's direct daqp call solves the same bounded QP (with inequality rows) as qpsolvers would."""
+    dec = decoder("g1")
+    rng = np.random.default_rng(2)
+    n = 6
+    A = rng.normal(size=(9, n))
+    H, g = A.T @ A + 1e-3 * np.eye(n), rng.normal(size=n)
+    lb, ub = -0.3 * np.ones(n), 0.4 * np.ones(n)
+    G, h = rng.normal(size=(3, n)), np.full(3, 0.05)
+    for rows in ((None, None), (G, h)):
+        ours = dec._qp(H, g, *rows, lb, ub)
+        ref = qpsolvers.solve_qp(H, g, *rows, lb=lb, ub=ub, solver="quadprog")
+        assert np.allclose(ours, ref, atol=1e-6)
 
 
 @settings(max_examples=12, deadline=None)
