@@ -107,12 +107,16 @@ class Solution:
 
 class Decoder:
     """Gauss-Newton on the direction tasks of DESIGN.md: one bounded QP per step (trust radius, joint limits,
-    collision and cell rows), backtracking until the actual decrease matches the model's."""
+    collision and cell rows), backtracking until the actual decrease matches the model's.
+
+    The radius grows by `growth` after a well-predicted step that reached it (1.5 took fewer steps than 2 on the
+    gesture library and the cell pairs); a well-predicted full step gaining under `settle` times the tolerance ends
+    the iteration without the QP that would only confirm it (5 kept every accuracy figure of the benchmark)."""
 
     def __init__(self, robot: RobotModel, *, solver: str | None = None, rest_weight: float = 1e-3,
                  damping: float = 1e-4, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 2e-5,
                  rtol: float = 1e-6, stall: float = 1e-4, settle: float = 5.0,
-                 trust_radius: float = 0.6, collision: bool = True, margin: float = 0.01,
+                 trust_radius: float = 0.6, growth: float = 1.5, collision: bool = True, margin: float = 0.01,
                  activation: float = 0.04, seed_samples: int = 6000, seeds_per_cell: int = 4) -> None:
         self.robot = robot
         self.seed_samples = seed_samples
@@ -131,6 +135,7 @@ class Decoder:
         self.rtol = rtol
         self.stall = stall
         self.settle = settle
+        self.growth = growth
         self.trust_radius = trust_radius
         self.lower = robot.limits.lower
         self.upper = robot.limits.upper
@@ -429,7 +434,7 @@ class Decoder:
                 converged = True
                 break
             if alpha == 1.0 and rho > 0.75 and step > 0.9 * radius:
-                radius = min(2.0 * radius, np.pi)
+                radius = min(self.growth * radius, np.pi)
             elif alpha < 1.0 or rho < 0.25:
                 radius = max(alpha * step, 1e-3)
         return Solution(q=q, cost=f, iterations=it, converged=converged)
@@ -513,6 +518,12 @@ def _cell_halfspaces(sym: Symbol, inset_deg: float = 1.0) -> tuple[np.ndarray, n
     normals = np.array([-z, z, [-np.sin(a), np.cos(a), 0.0], [np.sin(b), -np.cos(b), 0.0]])
     offsets = np.array([-np.cos(lo), np.cos(hi), 0.0, 0.0])
     return normals, offsets
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of [m, 3] arrays (np.cross costs several times more on these small arrays)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
 
 
 _EYE3 = np.eye(3)
@@ -659,8 +670,8 @@ class SelfCollision:
         origin = np.array([r.data.oMi[j].translation for j in joints])
         s1 = [slot[j] for j in j1]
         s2 = [slot[j] for j in j2]
-        c1 = np.hstack([normal, np.cross(p1 - origin[s1], normal)])
-        c2 = np.hstack([normal, np.cross(p2 - origin[s2], normal)])
+        c1 = np.hstack([normal, _cross(p1 - origin[s1], normal)])
+        c2 = np.hstack([normal, _cross(p2 - origin[s2], normal)])
         G = np.einsum("mi,mij->mj", c1, jac[s1]) - np.einsum("mi,mij->mj", c2, jac[s2])
         return G, dist - self.margin, float(dist.min())
 
