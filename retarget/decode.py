@@ -560,22 +560,22 @@ class SelfCollision:
         candidates += [(a, b) for a in groups["right"] for b in groups["body"]]
         parents = robot.model.parents
         objs = gm.geometryObjects
-        self.geom_data = pin.GeometryData(gm)
+        at_rest = pin.GeometryData(gm)
         self.pairs: list[tuple[int, int]] = []
         pin.framesForwardKinematics(robot.model, robot.data, robot.q_rest_full)
-        pin.updateGeometryPlacements(robot.model, robot.data, gm, self.geom_data)
+        pin.updateGeometryPlacements(robot.model, robot.data, gm, at_rest)
         for a, b in candidates:
             ja, jb = objs[a].parentJoint, objs[b].parentJoint
             if ja == jb or parents[ja] == jb or parents[jb] == ja:
                 continue
-            if coal_distance(objs[a].geometry, self.geom_data.oMg[a], objs[b].geometry, self.geom_data.oMg[b])[0] > margin:
+            if coal_distance(objs[a].geometry, at_rest.oMg[a], objs[b].geometry, at_rest.oMg[b])[0] > margin:
                 self.pairs.append((a, b))
         gm.removeAllCollisionPairs()
         for a, b in self.pairs:
             gm.addCollisionPair(pin.CollisionPair(a, b))
         self.joint_of = [int(o.parentJoint) for o in objs]
-        self._flagging: dict[float, pin.GeometryData] = {}
-        self._broad = None
+        self._flagging: dict[float, pin.GeometryData] = {}   # per security margin (see _placed)
+        self._broad: pin.BroadPhaseManager_NaiveCollisionManager | None = None   # on the _TOUCH data
 
     def _groups(self) -> dict[str, list[int]]:
         """Geometry indices of each arm, and of the body: the links carrying the chest (torso, pelvis) and the head."""
