@@ -179,15 +179,17 @@ class Decoder:
         return np.array([i for i, n in enumerate(r.joint_names) if m.getJointId(n) in ids], dtype=int)
 
     def _task(self, targets: dict[str, np.ndarray]) -> tuple:
-        """Index arrays of one solve's targets: part names, frames used, segment ends into them, target matrix."""
+        """One solve's targets: part names, frames used, the [part, frame] matrix taking frame positions to segment
+        vectors (+1 at the segment's end, -1 at its start: one product instead of gathers), target matrix."""
         parts = list(targets)
-        ends = [f for p in parts for f in self.robot.part_frames[p]]
-        frames = sorted(set(ends))
+        frames = sorted({f for p in parts for f in self.robot.part_frames[p]})
         where = {f: i for i, f in enumerate(frames)}
-        ia = np.array([where[e] for e in ends[0::2]], dtype=int)
-        ib = np.array([where[e] for e in ends[1::2]], dtype=int)
+        ends = np.zeros((len(parts), len(frames)))
+        for i, p in enumerate(parts):
+            fa, fb = self.robot.part_frames[p]
+            ends[i, where[fa]], ends[i, where[fb]] = -1.0, 1.0
         T = np.array([targets[p] for p in parts]).reshape(len(parts), 3)
-        return parts, frames, ia, ib, T
+        return parts, frames, ends, T
 
     def _evaluate(self, q: np.ndarray, targets: dict[str, np.ndarray] | tuple, yaw: float | None,
                   jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
@@ -201,7 +203,7 @@ class Decoder:
         search trial that is accepted needs them, and they cost no more than the kinematics alone)."""
         r = self.robot
         m, d = r.model, r.data
-        parts, frames, ia, ib, T = task
+        parts, frames, ends, T = task
         pin.computeJointJacobians(m, d, r.full_q(q))
         pin.updateFramePlacements(m, d)
         oMf = d.oMf
@@ -211,7 +213,7 @@ class Decoder:
         if parts:
             rb = oMf[r.body_frame].rotation @ r.body_axes
             pos = np.array([oMf[f].translation for f in frames])
-            seg = pos[ib] - pos[ia]
+            seg = ends @ pos
             length = np.sqrt(np.einsum("ij,ij->i", seg, seg))
             u = seg / length[:, None]
             dw = T @ rb.T
@@ -225,7 +227,7 @@ class Decoder:
         """The residual's Jacobian over joint_names, from the joint Jacobians _residual left in the data."""
         r = self.robot
         m, d = r.model, r.data
-        parts, frames, ia, ib, T = task
+        parts, frames, ends, T = task
         rows, u, length, dw = at
         k = 3 * len(parts)
         jac = np.zeros((rows, r.dof))
@@ -234,7 +236,7 @@ class Decoder:
             lin = np.array([pin.getFrameJacobian(m, d, f, LWA)[:3] for f in frames])[:, :, r.idx_v]
             # d u = (I - u u^T) / |seg| d seg
             proj = (_EYE3 - u[:, :, None] * u[:, None, :]) / length[:, None, None]
-            ju = proj @ (lin[ib] - lin[ia])
+            ju = proj @ (ends @ lin.reshape(len(frames), -1)).reshape(len(parts), 3, -1)
             if self.body_moves:  # the target turns with the chest: d(u - R t) = d u + (R t) x w
                 skew = (dw @ _LEVI_CIVITA).reshape(-1, 3, 3)
                 ju += skew @ pin.getFrameJacobian(m, d, r.body_frame, LWA)[3:, r.idx_v]
@@ -396,15 +398,12 @@ class Decoder:
                 converged = True
                 break
             # backtrack along the step (cheap: kinematics only) until the actual decrease matches the model's
-            jdq = jac @ dq
-            alpha, accepted = 1.0, False
+            alpha, accepted, model = 1.0, False, pred
             while alpha * step > 1e-9:
                 q_new = np.minimum(np.maximum(q + alpha * dq, self.lower), self.upper)
                 res_new, at = self._residual(q_new, task, yaw)
                 f_new = self._cost(q_new, res_new)
-                lin = res + alpha * jdq
-                e_new = q + alpha * dq - rest
-                rho = (f - f_new) / max(f - float(lin @ lin + (w * e_new) @ e_new), 1e-300)
+                rho = (f - f_new) / max(model, 1e-300)
                 closest = None
                 if rho > 1e-4 and col is not None:
                     closest = col._closest(self.robot.full_q(q_new), col.activation)
@@ -418,6 +417,9 @@ class Decoder:
                     accepted = True
                     break
                 alpha *= 0.3
+                lin = res + alpha * (jac @ dq)
+                e_new = q + alpha * dq - rest
+                model = f - float(lin @ lin + (w * e_new) @ e_new)
             if not accepted:
                 converged = True
                 break
