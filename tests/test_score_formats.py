@@ -396,3 +396,16 @@ def test_random_position_scores_round_trip_labaneditor(score):
         assert [(round(e.start, 6), round(e.end, 6), e.symbol, e.rotation_deg) for e in back.parts[part]] == \
                [(round(e.start, 6), round(e.end, 6), e.symbol, e.rotation_deg) for e in score.parts[part]]
     assert score_to_text(back, "labaneditor") == score_to_text(score, "labaneditor")
+
+
+def test_output_path_that_is_a_directory_or_unwritable_is_a_one_line_error(shared_data, tmp_path, capsys):
+    from retarget.cli import main
+
+    score = tmp_path / "s.json"
+    assert main(["convert", str(shared_data / "labanotationsuite/library/hello.json"), "-o", str(score)]) == 0
+    assert main(["convert", str(score), "-o", str(tmp_path)]) == 2
+    assert "is a directory" in capsys.readouterr().err
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["convert", str(score), "-o", str(blocker / "out.json")]) == 2
+    assert "cannot write" in capsys.readouterr().err
