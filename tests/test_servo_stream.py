@@ -309,3 +309,12 @@ def test_single_sample_trajectory_ramps_there_and_holds(rig):
     stats = r.streamer.run(traj)
     assert stats.ramp_samples > 0
     assert r.virtual.goals() == dict(zip(r.map.ids, r.map.to_ticks(np.array([0.3, -0.2, 0.5]))))
+
+
+def test_a_servo_found_outside_its_range_is_refused_before_torque_comes_on(rig):
+    """Reaching the range from there would be an unramped jump: the stream refuses, torque stays off."""
+    r = rig(ROBOTS["dynamixel2"], start={1: 1000})            # servo 1's map range is 200..824
+    with pytest.raises(BusError, match="servo 1 .*outside its limits"):
+        r.streamer.run(wave(r.map.joints))
+    assert not any(i.kind == "sync_write" for i in r.virtual.received())   # no goal and no torque sent
+    assert set(r.virtual.torques().values()) == {False}

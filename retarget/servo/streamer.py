@@ -230,9 +230,16 @@ class Streamer:
         stats = StreamStats(self.rate, self.map.baud)
         tx0, rx0 = self.bus.transport.bytes_tx, self.bus.transport.bytes_rx
         q_now = self.present()
+        outside = np.flatnonzero((q_now < self.limits.lower - 1e-9) | (q_now > self.limits.upper + 1e-9))
+        if len(outside):  # reaching the range would take an unramped jump: leave torque off, let a person move it
+            s = self.map.servos[int(outside[0])]
+            raise BusError(f"servo {s.id} ({s.joint}) is at {math.degrees(q_now[outside[0]]):.1f} deg, outside its "
+                           f"limits [{math.degrees(self.limits.lower[outside[0]]):.1f}, "
+                           f"{math.degrees(self.limits.upper[outside[0]]):.1f}] deg: move it into range by hand first "
+                           "(torque left off)")
         cmd = commands(traj, self.map, self.limits, self.rate, hold=q_now)
         stats.clamped, stats.rate_limited = cmd.clamped, cmd.rate_limited
-        start = np.clip(q_now, self.limits.lower, self.limits.upper)
+        start = np.clip(q_now, self.limits.lower, self.limits.upper)  # inside already, up to rounding
         ramp_q = ramp(start, cmd.q[0], self.limits, self.rate)
         rows = np.vstack([np.array([self.map.to_ticks(r) for r in ramp_q], dtype=np.int64).reshape(-1, len(q_now)),
                           cmd.ticks])
