@@ -23,6 +23,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _number_in(kind, low: float, high: float, what: str):
+    """An argparse type: a number of `kind` in [low, high], else argparse's one-line error (exit 2)."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if not (low <= value <= high):
+            raise argparse.ArgumentTypeError(f"{text} is not {what}")
+        return value
+    return parse
+
+
+RATE_HZ = _number_in(float, 1e-3, 10000.0, "a rate between 0.001 and 10000 Hz")
+BAUD = _number_in(int, 1200, 10_000_000, "a baud rate (1200 to 10000000)")
+SEED = _number_in(int, 0, 2**32 - 1, "a seed (0 to 4294967295)")
+
 COMMANDS: list = []  # each section below appends its _add_<command> functions, in help order
 
 # --- observation: encode, convert, synth ---
@@ -115,7 +132,7 @@ def _add_synth(sub) -> None:
     p.add_argument("-o", "--output", required=True, help="capture to write (.csv Kinect v2, or .npz)")
     p.add_argument("--noise-mm", type=float, default=5.0, help="Gaussian noise per coordinate, mm (default 5)")
     p.add_argument("--drop", type=float, default=0.02, help="share of dropped frames, 0-1 (default 0.02)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=SEED, default=0, help="random seed (default 0)")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate (default 30)")
     p.set_defaults(func=_run_synth)
 
@@ -197,7 +214,7 @@ def _add_plan(sub) -> None:
     p = sub.add_parser("plan", help="plan a trajectory through the key poses (Ruckig; linear/cubic baselines)")
     p.add_argument("input", help="score file (decoded first) or KEYPOSES.json from `retarget decode`")
     p.add_argument("--robot", help="robot name or TOML (for KEYPOSES.json default: the robot named in it)")
-    p.add_argument("--rate", type=float, default=100.0, help="control rate in Hz (default 100)")
+    p.add_argument("--rate", type=RATE_HZ, default=100.0, help="control rate in Hz (default 100)")
     p.add_argument("--method", choices=METHODS, default="ruckig", help="planner (default ruckig)")
     p.add_argument("--pass-through", action="store_true",
                    help="pass through key poses without stopping (ruckig; within all limits)")
@@ -302,8 +319,8 @@ def _add_stream(sub) -> None:
     p.add_argument("--robot", required=True, help="robot name or TOML with a [servo] section")
     p.add_argument("--port", help="serial device (e.g. /dev/ttyUSB0) or 'virtual' (emulated servos)")
     p.add_argument("--protocol", choices=PROTOCOLS, help="check the robot's protocol is this one")
-    p.add_argument("--baud", type=int, help="baud rate (default: the robot's)")
-    p.add_argument("--rate", type=float, default=100.0, help="stream rate in Hz (default 100)")
+    p.add_argument("--baud", type=BAUD, help="baud rate (default: the robot's)")
+    p.add_argument("--rate", type=RATE_HZ, default=100.0, help="stream rate in Hz (default 100)")
     p.add_argument("--dry-run", action="store_true", help="print what would be sent; open no port")
     p.set_defaults(func=_cmd_stream)
 
@@ -313,8 +330,6 @@ def _cmd_stream(args) -> int:
     from .errors import InputError
     from .servo import session
 
-    if not (args.rate > 0 and args.rate <= 10000):
-        raise InputError(f"rate must be in (0, 10000] Hz, got {args.rate:g}", field="--rate")
     servo_map, limits = session.robot_servos(args.robot, args.protocol, args.baud)
     traj = session.load_trajectory(args.input, args.robot, args.rate)
     if args.dry_run:
@@ -348,7 +363,7 @@ def _add_servos(sub) -> None:
     scan.add_argument("--port", required=True, help="serial device or 'virtual'")
     scan.add_argument("--robot", help="robot name or TOML: its protocol, baud and ids (and the virtual servos)")
     scan.add_argument("--protocol", choices=PROTOCOLS, help="protocol (default: the robot's, else dynamixel2)")
-    scan.add_argument("--baud", type=int, help="baud rate (default: the robot's, else 1000000)")
+    scan.add_argument("--baud", type=BAUD, help="baud rate (default: the robot's, else 1000000)")
     scan.add_argument("--ids", help="ids to ping, e.g. 1-20 (default: the robot's ids, else 0-252)")
     scan.set_defaults(func=_cmd_servos_scan)
 

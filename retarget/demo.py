@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .errors import InputError
 from .notation import Entry, Score, Symbol
 from .render.table import score_table
 
@@ -48,6 +49,8 @@ def run(out: Path, robots: tuple[str, ...] = DEMO_ROBOTS, stream: bool = True, s
     from .robot import RobotModel
     from .synth import synthesize
 
+    if out.exists() and not out.is_dir():
+        raise InputError("exists and is not a folder (the demo writes a folder of files)", path=out)
     out.mkdir(parents=True, exist_ok=True)
     truth = wave_score()
     write_score(truth, out / "performed.score.json")

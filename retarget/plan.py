@@ -21,6 +21,9 @@ from .robot import JointLimits, RobotModel
 logger = logging.getLogger(__name__)
 
 
+MAX_RATE_HZ = 10000.0  # beyond any servo bus; keeps a typo from allocating gigabytes
+
+
 @dataclass
 class Trajectory:
     """Samples of a joint trajectory: times [N] s, q/dq/ddq [N, n] over joint_names (rad, rad/s, rad/s^2)."""
@@ -446,8 +449,8 @@ def plan(keyposes: KeyPoses, limits: JointLimits, rate_hz: float = 100.0, method
     """
     if method not in METHODS:
         raise InputError(f"unknown planning method {method!r} (choose from {', '.join(METHODS)})", field="method")
-    if not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise InputError(f"control rate must be positive, got {rate_hz}", field="rate")
+    if not (np.isfinite(rate_hz) and 0 < rate_hz <= MAX_RATE_HZ):
+        raise InputError(f"control rate must be in (0, {MAX_RATE_HZ:g}] Hz, got {rate_hz}", field="rate")
     lim = _ordered_limits(keyposes.joint_names, limits)
     q = _checked_keyposes(keyposes, lim)
     use_dict = dictionary if method == "ruckig" else None
