@@ -15,6 +15,7 @@ import ruckig
 from .decode import NEIGHBOUR, Decoder, KeyPoses
 from .errors import InputError, RetargetError
 from .io.atomic import atomic_open, atomic_write_text
+from .io.text import finite_number, read_text
 from .notation import Symbol
 from .robot import JointLimits, RobotModel
 
@@ -65,18 +66,23 @@ class Trajectory:
 
     @classmethod
     def load(cls, path: str | Path) -> "Trajectory":
-        """Load a trajectory CSV or .npz, with errors naming the file and line."""
+        """Load a trajectory CSV or .npz, with errors naming the file and line (CSV) or array (.npz)."""
         path = Path(path)
         if not path.is_file():
             raise InputError("no such file", path=path)
         if path.suffix.lower() == ".npz":
             try:
                 with np.load(path, allow_pickle=False) as d:
-                    return cls([str(n) for n in d["joint_names"]], d["times"], d["q"], d["dq"], d["ddq"])
+                    names, times, q = [str(n) for n in d["joint_names"]], d["times"], d["q"]
+                    dq, ddq = d["dq"], d["ddq"]
             except (OSError, KeyError, ValueError) as exc:
                 raise InputError(f"not a trajectory file ({exc})", path=path) from None
-        with open(path, newline="", encoding="utf-8") as handle:
-            rows = list(csv.reader(handle))
+            if times.ndim != 1 or q.shape != (len(times), len(names)) or dq.shape != q.shape or ddq.shape != q.shape:
+                raise InputError(f"arrays do not fit {len(names)} joints x {len(times)} samples", path=path, field="q")
+            _check_samples(path, names, times, np.column_stack([q, dq, ddq]), first_line=None)
+            return cls(names, times, q, dq, ddq)
+        lines = read_text(path).splitlines()
+        rows = list(csv.reader(lines))
         if not rows or not rows[0] or rows[0][0] != "time" or len(rows[0]) < 2:
             raise InputError("expected a header 'time,<joint>,...'", path=path, line=1)
         names = rows[0][1:]
@@ -84,20 +90,29 @@ class Trajectory:
         for number, row in enumerate(rows[1:], start=2):
             if len(row) != len(names) + 1:
                 raise InputError(f"expected {len(names) + 1} fields, got {len(row)}", path=path, line=number)
-            try:
-                values.append([float(v) for v in row])
-            except ValueError:
-                raise InputError("non-numeric field", path=path, line=number) from None
+            values.append([finite_number(v, path, number) for v in row])
         data = np.array(values, dtype=float).reshape(-1, len(names) + 1)
-        if len(data) == 0:
-            raise InputError("no samples", path=path)
-        if not np.all(np.isfinite(data)):
-            bad = int(np.argmax(~np.all(np.isfinite(data), axis=1))) + 2
-            raise InputError("NaN or infinite value", path=path, line=bad)
-        if np.any(np.diff(data[:, 0]) <= 0):
-            bad = int(np.argmax(np.diff(data[:, 0]) <= 0)) + 3
-            raise InputError("times must increase", path=path, line=bad)
+        _check_samples(path, names, data[:, 0], data[:, 1:], first_line=2)
         return cls(names, data[:, 0], data[:, 1:])
+
+
+def _check_samples(path: Path, names: list[str], times: np.ndarray, values: np.ndarray,
+                   first_line: int | None) -> None:
+    """Distinct joint names, at least one sample, finite values, increasing times (CSV: naming the line)."""
+    def where(row: int) -> dict:
+        return {"line": first_line + row} if first_line is not None else {"field": f"sample {row}"}
+
+    if len(set(names)) != len(names):
+        duplicate = next(n for n in names if names.count(n) > 1)
+        raise InputError(f"joint '{duplicate}' appears twice", path=path, **({"line": 1} if first_line else {}))
+    if len(times) == 0:
+        raise InputError("no samples", path=path)
+    finite = np.isfinite(times) & np.all(np.isfinite(values), axis=1)
+    if not finite.all():
+        raise InputError("NaN or infinite value", path=path, **where(int(np.argmin(finite))))
+    steps = np.diff(times) <= 0
+    if steps.any():
+        raise InputError("times must increase", path=path, **where(int(np.argmax(steps)) + 1))
 
 
 METHODS = ("ruckig", "linear", "cubic")

@@ -260,3 +260,22 @@ def test_trajectory_file_round_trip(tmp_path, suffix):
         assert np.array_equal(back.dq, traj.dq) and np.array_equal(back.ddq, traj.ddq)
     else:
         assert path.read_text().splitlines()[0] == "time,a,b"
+
+
+def test_trajectory_files_with_nan_bad_shapes_or_repeated_joints_are_refused(tmp_path):
+    good = Trajectory(["a", "b"], [0.0, 0.1, 0.2], np.zeros((3, 2)))
+    nan = Trajectory(["a", "b"], [0.0, 0.1, 0.2], np.array([[0, 0], [np.nan, 0], [0, 0]]))
+    nan.save(tmp_path / "nan.npz")
+    with pytest.raises(InputError, match="NaN") as err:
+        Trajectory.load(tmp_path / "nan.npz")
+    assert err.value.field.startswith("sample")   # names the first sample (its velocity is NaN too)
+    np.savez(tmp_path / "shape.npz", joint_names=np.array(["a", "b"]), times=good.times, q=np.zeros((3, 3)),
+             dq=np.zeros((3, 3)), ddq=np.zeros((3, 3)))
+    with pytest.raises(InputError, match="do not fit"):
+        Trajectory.load(tmp_path / "shape.npz")
+    (tmp_path / "twice.csv").write_text("time,a,a\n0,0,0\n0.1,0,0\n")
+    with pytest.raises(InputError, match="appears twice"):
+        Trajectory.load(tmp_path / "twice.csv")
+    (tmp_path / "latin1.csv").write_bytes(b"time,\xe9\n0,0\n")
+    with pytest.raises(InputError, match="cannot read"):
+        Trajectory.load(tmp_path / "latin1.csv")
