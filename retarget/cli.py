@@ -285,11 +285,14 @@ def _cmd_plan(args) -> int:
 
 def _add_learn(sub) -> None:
     """`retarget learn CAPTURE... --dict FILE`."""
+    from .observe import METHODS as OBSERVE_METHODS
+
     p = sub.add_parser("learn", help="add the observed transitions of captures to a motion dictionary")
     p.add_argument("captures", nargs="+", help="capture files (Kinect CSV, BVH, .npz motion)")
     p.add_argument("--dict", dest="dictionary", metavar="FILE", required=True,
                    help="motion dictionary (SQLite; created if absent)")
-    p.add_argument("--method", default="paper", help="key-frame method for encoding (default paper)")
+    p.add_argument("--method", choices=OBSERVE_METHODS, default="paper",
+                   help="key-frame method for encoding (default paper)")
     p.set_defaults(func=_cmd_learn)
 
 
@@ -298,7 +301,8 @@ def _cmd_learn(args) -> int:
     from .dictionary import learn
     from .io import read_capture
 
-    with learn((read_capture(c) for c in args.captures), args.dictionary, method=args.method) as book:
+    captures = [read_capture(c) for c in args.captures]   # every file read before the dictionary is touched
+    with learn(captures, args.dictionary, method=args.method) as book:
         transitions = book.transitions()
     print(f"{args.dictionary}: {len(transitions)} transitions, {sum(t[3] for t in transitions)} paths, "
           f"{sum(t[4] for t in transitions)} observations")

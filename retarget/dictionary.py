@@ -209,11 +209,13 @@ def observe_score(dictionary: MotionDictionary, score: Score, times: np.ndarray,
 
 def learn(captures: Iterable[Motion], dictionary: MotionDictionary | str | Path,
           method: str = "paper") -> MotionDictionary:
-    """Encode each capture and add its observed transitions to the dictionary (created if it is a new file)."""
+    """Encode each capture and add its observed transitions to the dictionary (created if it is a new file).
+
+    Every capture is encoded before the dictionary is opened, so a bad capture leaves it untouched.
+    """
+    observed = [(motion, part_tracks(motion), encode(motion, method=method)) for motion in captures]
     book = dictionary if isinstance(dictionary, MotionDictionary) else MotionDictionary(dictionary)
-    for motion in captures:
-        tracks = part_tracks(motion)
-        score = encode(motion, method=method)
+    for motion, tracks, score in observed:
         added = observe_score(book, score, tracks.times, tracks.directions, tracks.confidence)
         logger.info("%s: %d transitions observed", motion.source or "capture", added)
     return book

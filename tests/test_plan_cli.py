@@ -89,4 +89,5 @@ def test_bad_inputs_give_one_line_errors(tmp_path, capsys, g1):
                             str(tmp_path / "t.csv")], "absent.sqlite")
     one_line_error(capsys, ["learn", str(tmp_path / "absent.csv"), "--dict", str(tmp_path / "d.sqlite")],
                    "absent.csv")
+    assert not (tmp_path / "d.sqlite").exists()   # a bad capture leaves no dictionary behind
     assert not (tmp_path / "t.csv").exists()
