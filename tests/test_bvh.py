@@ -315,7 +315,8 @@ def test_explicit_mapping_overrides_the_rules():
     m = bvh.read(DATA / "mixamo_prefix.bvh", mapping={"mixamorig:LeftShoulder": "shoulder_left"})
     assert rig(m, "shoulder_left") == ["mixamorig:LeftShoulder"]
     assert rig(m, "elbow_left") == ["mixamorig:LeftForeArm"]
-    assert "spine_shoulder" not in m.joints or "mixamorig:LeftShoulder" not in rig(m, "spine_shoulder")
+    # the left clavicle is now the shoulder joint, so there is no clavicle pair to put spine_shoulder between
+    assert "spine_shoulder" not in m.joints
 
 
 def test_mapping_the_root_elsewhere_keeps_the_up_axis():

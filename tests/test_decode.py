@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from retarget.cli import main
 from retarget.decode import Decoder, KeyPoses, decode, pose_report
+from retarget.errors import RetargetError
 from retarget.io import write_score
 from retarget.notation import Direction, Entry, Level, Score, Symbol, angle_deg
 from retarget.robot import RobotModel, known_robots
@@ -233,5 +234,5 @@ def test_cli_decode_writes_keyposes(tmp_path, capsys):
 
 
 def test_unknown_solver_is_a_clear_error():
-    with pytest.raises(Exception, match="not installed"):
+    with pytest.raises(RetargetError, match="not installed"):
         Decoder(robot("so100"), solver="no_such_solver")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dynamixel_sdk as dxl  # ROBOTIS's SDK, in the [test] extra: the byte-level reference
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
@@ -135,9 +136,6 @@ def test_corrupt_instruction_is_refused(protocol):
 
 # --- Dynamixel 2.0 against ROBOTIS's dynamixel-sdk -------------------------------------------------
 
-dxl = pytest.importorskip("dynamixel_sdk", reason="dynamixel-sdk is in the [test] extra")
-
-
 def test_dynamixel_crc_matches_sdk_and_reference_packet():
     ph = dxl.PacketHandler(2.0)
     for data in (b"", b"\xff\xff\xfd\x00\x01\x03\x00\x01", bytes(range(256))):
@@ -219,7 +217,7 @@ def test_stuffing_round_trip(body):
 # --- Feetech against feetech-servo-sdk (scservo_sdk) -----------------------------------------------
 
 def test_feetech_packets_match_scservo_sdk():
-    scs = pytest.importorskip("scservo_sdk", reason="feetech-servo-sdk is optional")
+    import scservo_sdk as scs  # feetech-servo-sdk, in the [test] extra
     codec = codec_for("feetech_sts")
     ph = scs.PacketHandler(0)  # STS: little-endian
     model = MODELS["STS3215"]

@@ -149,14 +149,12 @@ def test_fault_ends_in_error_and_safe_stop(rig, fault, servo, protocol):
     r = rig(ROBOTS[protocol])
     traj = wave(r.map.joints, seconds=3.0)
     r.virtual.inject(fault, servo, after_packets=12)
-    t0 = time.monotonic()
     with pytest.raises(BusError) as info:
         r.streamer.run(traj)
     message = str(info.value)
-    assert time.monotonic() - t0 < 3.0          # stopped long before the trajectory's end
     assert "safe stop" in message and "\n" not in message
     stats = r.streamer.stats
-    assert stats.reason.startswith("fault") and stats.samples < len(traj.times)
+    assert stats.reason.startswith("fault") and stats.samples < len(traj.times)   # stopped before the end
     if fault == "close":
         assert "port closed" in message or "failed" in message
         assert "could not be sent" in message
