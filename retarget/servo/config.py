@@ -250,6 +250,10 @@ def servo_joint_limits(servo_map: ServoMap, limits: JointLimits | None = None) -
                    own.get("velocity", defaults.get("velocity", DEFAULT_VELOCITY)),
                    own.get("acceleration", defaults.get("acceleration", DEFAULT_ACCELERATION)),
                    own.get("jerk", defaults.get("jerk", DEFAULT_JERK))]
+        for key, value in zip(("lower", "upper", "velocity", "acceleration", "jerk"), row):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InputError(f"must be a finite number, got {value!r}", path=servo_map.source,
+                                 field=f"limits.{spec.joint}.{key}")
         row[0], row[1] = max(float(row[0]), lo), min(float(row[1]), hi)
         if row[0] > row[1]:
             raise InputError(f"joint {spec.joint}: its limits and servo {spec.id}'s tick range do not overlap",
