@@ -16,6 +16,7 @@ import qpsolvers
 
 from .errors import InputError, RetargetError
 from .io.atomic import atomic_write_text
+from .io.text import read_json
 from .notation import SEGMENTS, Direction, Level, Score, Symbol, angle_deg, cell_indices
 from .robot import RobotModel
 
@@ -65,12 +66,7 @@ class KeyPoses:
     @classmethod
     def load(cls, path: str | Path) -> "KeyPoses":
         """Read KEYPOSES.json, with a clear error naming the field that is wrong."""
-        try:
-            data = json.loads(Path(path).read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError("no such file", path=path) from None
-        except json.JSONDecodeError as exc:
-            raise InputError(f"not valid JSON ({exc.msg})", path=path, line=exc.lineno) from None
+        data = read_json(path)
         try:
             names = [str(n) for n in data["joint_names"]]
             poses = data["keyposes"]
