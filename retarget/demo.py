@@ -56,12 +56,13 @@ def run(out: Path, robots: tuple[str, ...] = DEMO_ROBOTS, stream: bool = True, s
     write_score(truth, out / "performed.score.json")
     capture_path = out / "capture.csv"
     kinect_csv.write(synthesize(truth, noise_mm=10.0, seed=seed), capture_path)
-    score = encode(read_capture(capture_path))
+    capture = read_capture(capture_path)
+    score = encode(capture)
     score.meta["name"] = "wave_hello"
     write_score(score, out / "score.json")
     write_score(score, out / "score.labaneditor.json", "labaneditor")
     atomic_write_text(out / "score.svg", score_svg(score, "wave hello (observed)"))
-    print(f"1. performed 'wave hello' -> {capture_path} ({len(read_capture(capture_path).times)} frames, 1 cm noise)")
+    print(f"1. performed 'wave hello' -> {capture_path} ({capture.n_frames} frames, 10 mm noise per coordinate)")
     print("2. observed score (paper method):")
     print(score_table(score))
 

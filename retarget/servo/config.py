@@ -10,7 +10,13 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.text import read_toml
-from ..robot import JointLimits, robot_toml
+from ..robot import (
+    DEFAULT_ACCELERATION,
+    DEFAULT_JERK,
+    DEFAULT_VELOCITY,
+    JointLimits,
+    robot_toml,
+)
 
 PROTOCOLS = ("dynamixel2", "futaba_rs30x", "feetech_sts")
 STOP_POLICIES = ("hold", "torque_off")
@@ -226,9 +232,6 @@ def load_servo_map(robot: str | Path) -> ServoMap:
     """The ServoMap of a robot name or TOML path."""
     path = robot_toml(robot)
     return parse_servo_map(read_toml(path), path)
-
-
-DEFAULT_VELOCITY, DEFAULT_ACCELERATION, DEFAULT_JERK = 3.0, 8.0, 80.0
 
 
 def servo_joint_limits(servo_map: ServoMap, limits: JointLimits | None = None) -> JointLimits:
