@@ -327,3 +327,26 @@ def test_bare_rig_limits_must_be_finite_numbers(key, value):
     with pytest.raises(InputError, match="finite number") as info:
         servo_joint_limits(servo_map)
     assert info.value.field == f"limits.a.{key}"
+
+
+def test_a_reply_lost_at_start_is_read_again_and_the_stream_goes_on(rig):
+    """One lost answer while the start reads present positions (a busy host, line noise) is retried."""
+    r = rig(ROBOTS["futaba_rs30x"], max_misses=3)
+    r.virtual.inject("vanish", 2, after_packets=2, lasting=1)      # packet 2, servo 2's first read, is lost
+    traj = wave(r.map.joints)
+    stats = r.streamer.run(traj)
+    assert [(i.kind, i.servo_id) for i in r.virtual.received()[:4]] == [("read", 1), ("read", 2), ("read", 2),
+                                                                         ("read", 7)]
+    assert stats.reason == "end of trajectory"
+    assert r.virtual.goals() == dict(zip(r.map.ids, r.map.to_ticks(traj.q[-1])))
+
+
+def test_a_servo_silent_at_start_is_tried_max_misses_times_and_nothing_moves(rig):
+    r = rig(ROBOTS["dynamixel2"], max_misses=3)
+    r.virtual.inject("vanish", 2)
+    with pytest.raises(BusError, match=r"servo 2: .*\(3 tries\); nothing was moved"):
+        r.streamer.run(wave(r.map.joints))
+    received = r.virtual.received()
+    assert [i.servo_id for i in received] == [1, 2, 2, 2]
+    assert not any(i.kind == "sync_write" for i in received)
+    assert set(r.virtual.torques().values()) == {False}

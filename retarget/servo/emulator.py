@@ -106,13 +106,19 @@ class Emulator:
         self.bad_checksums = 0
         self.faults: list[tuple[str, int | None, int]] = []    # (kind, servo id, active from packet count)
         self.active: set[tuple[str, int | None]] = set()
+        self.ends: dict[tuple[str, int | None], int] = {}       # active fault -> packet count it ends at
         self.closed = False
 
-    def inject(self, kind: str, servo_id: int | None = None, after_packets: int = 0) -> None:
-        """Schedule a fault: it takes effect once `after_packets` more packets have been received."""
+    def inject(self, kind: str, servo_id: int | None = None, after_packets: int = 0,
+               lasting: int | None = None) -> None:
+        """Schedule a fault: it takes effect once `after_packets` more packets have been received, and
+        lasts for `lasting` packets (None: for good) — an intermittent fault, as line noise is."""
         if kind not in FAULTS:
             raise ValueError(f"unknown fault {kind!r} (one of {', '.join(FAULTS)})")
-        self.faults.append((kind, servo_id, len(self.log) + after_packets))
+        start = len(self.log) + after_packets
+        if lasting is not None:
+            self.ends[(kind, servo_id)] = start + lasting
+        self.faults.append((kind, servo_id, start))
         self._activate_faults()
 
     def received(self, kind: str | None = None) -> list[Instruction]:
@@ -194,7 +200,7 @@ class Emulator:
         return buf
 
     def _activate_faults(self) -> None:
-        """Turn scheduled faults on whose packet count has come."""
+        """Turn scheduled faults on whose packet count has come, and off those whose end has come."""
         count = len(self.log)
         for fault in [f for f in self.faults if f[2] <= count]:
             self.faults.remove(fault)
@@ -202,6 +208,9 @@ class Emulator:
             if fault[0] == "close":
                 self.closed = True
                 os.close(self.fd)
+        for fault in [f for f, end in self.ends.items() if end <= count]:
+            self.active.discard(fault)
+            del self.ends[fault]
 
     def _handle(self, inst: Instruction, raw: bytes, arrived: float) -> None:
         """Apply one instruction and answer it when the protocol says so."""
@@ -291,9 +300,10 @@ class VirtualBus:
             raise result
         return result
 
-    def inject(self, kind: str, servo_id: int | None = None, after_packets: int = 0) -> None:
-        """Schedule a fault in the emulator (see FAULTS)."""
-        self._call("inject", kind, servo_id, after_packets)
+    def inject(self, kind: str, servo_id: int | None = None, after_packets: int = 0,
+               lasting: int | None = None) -> None:
+        """Schedule a fault in the emulator (see FAULTS and Emulator.inject)."""
+        self._call("inject", kind, servo_id, after_packets, lasting)
 
     def goals(self) -> dict[int, int]:
         """The emulated servos' goal positions (ticks)."""

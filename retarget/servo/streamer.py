@@ -31,7 +31,7 @@ from ..plan import Trajectory
 from ..robot import JointLimits
 from .bus import ServoBus
 from .codec import read
-from .config import ServoMap
+from .config import ServoMap, ServoSpec
 from .transport import BusError, PortError
 
 log = logging.getLogger(__name__)
@@ -210,6 +210,8 @@ class Streamer:
         self.period = 1.0 / rate
         self.poll = poll                       # read one servo per period (round robin): feedback + liveness
         self.poll_timeout = poll_timeout if poll_timeout is not None else SETUP_TIMEOUT
+        if max_misses < 1:
+            raise ValueError("max_misses must be at least 1")
         self.max_misses = max_misses
         self.spin = spin                       # s before each deadline spent spinning (a whole period: busy-wait)
         reg = self.map.servos[0].model.present_position
@@ -221,9 +223,24 @@ class Streamer:
         self.rows: np.ndarray | None = None         # the latest run's planned goal rows (ramp + trajectory)
 
     def present(self) -> np.ndarray:
-        """Every servo's present position (rad), or BusError naming the first that does not answer."""
-        ticks = [self.bus.read_position(s, SETUP_TIMEOUT) for s in self.map.servos]
-        return self.map.to_radians(ticks)
+        """Every servo's present position (rad), or BusError naming the first that does not answer.
+
+        Each servo gets `max_misses` tries, as a poll does while streaming: one lost reply (a busy host,
+        line noise) must not abort a start, a servo that stays silent must.
+        """
+        return self.map.to_radians([self._read_at_start(s) for s in self.map.servos])
+
+    def _read_at_start(self, spec: ServoSpec) -> int:
+        """One servo's present position (ticks), tried up to `max_misses` times."""
+        for _ in range(self.max_misses):
+            try:
+                return self.bus.read_position(spec, SETUP_TIMEOUT)
+            except PortError:
+                raise
+            except BusError as exc:
+                failure = exc
+                log.warning("%s: trying again", exc)
+        raise BusError(f"{failure} ({self.max_misses} tries); nothing was moved") from None
 
     def run(self, traj: Trajectory) -> StreamStats:
         """Safe start, stream, safe stop; a fault or Ctrl-C stops safely and then re-raises."""
