@@ -73,7 +73,6 @@ def assert_within_limits(traj: Trajectory, limits: JointLimits, orders: tuple[in
 def assert_keyposes_reached(result, keyposes: KeyPoses, limits: JointLimits) -> None:
     """Each key pose is held at its reach time; before the first stretch those are the score's own times."""
     traj = result.trajectory
-    h = traj.times[1] - traj.times[0] if len(traj.times) > 1 else 1.0
     first_stretch = min((s[0] for s in result.stretches), default=len(keyposes.times))
     order_map = {name: i for i, name in enumerate(limits.names)}
     jerk = limits.jerk[[order_map[n] for n in keyposes.joint_names]]
