@@ -299,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     names = [n for n in args.robots.split(",") if n]
     placo_on = set(names if args.placo == "all" else [n for n in args.placo.split(",") if n])
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(2026)   # not the decoder's seed: reachability is estimated independently
     for name in names:
         robot = RobotModel.load(name)
         t0 = time.perf_counter()

@@ -17,6 +17,7 @@ import qpsolvers
 from .errors import InputError, RetargetError
 from .io.atomic import atomic_write_text
 from .io.text import read_json
+from .kinematics import segment_vectors
 from .notation import SEGMENTS, Direction, Level, Score, Symbol, angle_deg, cell_indices
 from .robot import RobotModel
 
@@ -113,10 +114,12 @@ class Decoder:
                  damping: float = 1e-4, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 2e-5,
                  rtol: float = 1e-6, stall: float = 1e-4, settle: float = 5.0,
                  trust_radius: float = 0.6, growth: float = 1.5, collision: bool = True, margin: float = 0.01,
-                 activation: float = 0.04, seed_samples: int = 6000, seeds_per_cell: int = 4) -> None:
+                 activation: float = 0.04, seed_samples: int = 100_000, seeds_per_cell: int = 16,
+                 seeds_tried: int = 4) -> None:
         self.robot = robot
         self.seed_samples = seed_samples
         self.seeds_per_cell = seeds_per_cell
+        self.seeds_tried = seeds_tried
         self._seed_table: dict[str, dict] = {}
         self._samples: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.solver = solver or default_solver()
@@ -286,36 +289,48 @@ class Decoder:
 
     def _reseed(self, side: str, sol: Solution, targets: dict[str, np.ndarray], yaw: float | None,
                 cells: dict[str, Symbol]) -> Solution:
-        """Re-solve one arm from sampled starts: first those in its target cells (plain, then keeping the cells),
-        then the samples nearest the targets. The first start that lands in the cells wins; otherwise the lowest
-        cost (the warm start's solution unless another is better)."""
+        """Re-solve one arm from sampled starts. In order: collision-free samples in its target cells (plain, then
+        keeping the cells), one colliding sample in the cells pushed out of collision while keeping them (the
+        costliest solve: only where no free sample did it), then the samples nearest the targets. The first start
+        that lands in the cells wins; otherwise the lowest cost (the warm start's solution unless one is better)."""
         parts = self.arms[side]
         if not all(p in cells for p in parts):
             return sol
         key = tuple(_symbol_key(cells[p]) for p in parts)
         idx = self.arm_index[side]
         col = self.collision
-        table = self._seeds(side)
-        qs, vecs = self._samples[side]
+        qs, vecs = self._samples_of(side)
         goal = np.array([cells[p].vector() for p in parts])
         # samples nearer the targets than the solution itself (Gauss-Newton stopped in a local minimum)
         dirs = self.robot.segment_directions(sol.q)
         current = sum(2.0 - 2.0 * float(dirs[p] @ g) for p, g in zip(parts, goal))
         cost = 2.0 * len(parts) - 2.0 * np.einsum("nkj,kj->n", vecs, goal)
-        nearest = [qs[i] for i in np.argsort(cost)[:2] if cost[i] < current - 1e-3]
-        starts = [(q, True) for q in table.get(key, [])] + [(q, False) for q in nearest]
-        best = sol
-        for seed, in_cells in starts:
+        two = np.argpartition(cost, 1)[:2] if len(cost) > 2 else np.arange(len(cost))
+        nearest = [qs[i] for i in two[np.argsort(cost[two])] if cost[i] < current - 1e-3]
+
+        def placed(seed: np.ndarray) -> tuple[np.ndarray, bool]:
             start = sol.q.copy()
-            start[idx] = seed[idx]
-            if col is not None and col.collides(self.robot.full_q(start)):
-                continue
-            for keep in ((None, {p: cells[p] for p in parts}) if in_cells else (None,)):
+            start[idx] = seed
+            return start, col is not None and col.collides(self.robot.full_q(start))
+
+        kept = {p: cells[p] for p in parts}
+        in_cells = [placed(seed) for seed in self._seeds(side).get(key, [])]
+        free = [q for q, hit in in_cells if not hit][:self.seeds_tried]
+        trials = [(q, keep, False) for q in free for keep in (None, kept)]
+        trials += [(q, kept, True) for q, hit in in_cells if hit][:1]
+        trials += [(q, None, False) for q, hit in map(placed, nearest) if not hit]
+        best = sol
+        for start, keep, push_out in trials:
+            if push_out:
+                trial = self._gauss_newton(targets, start, yaw, collide=True, keep=keep)
+                if col.collides(self.robot.full_q(trial.q)):   # not pushed out: never a colliding answer
+                    continue
+            else:
                 trial = self._solve_from(targets, start, yaw, keep=keep)
-                if side not in self._missed_sides(trial.q, cells):
-                    return trial
-                if trial.cost < best.cost - 1e-6:
-                    best = trial
+            if side not in self._missed_sides(trial.q, cells):
+                return trial
+            if trial.cost < best.cost - 1e-6:
+                best = trial
         return best
 
     def prepare(self) -> "Decoder":
@@ -325,33 +340,35 @@ class Decoder:
         return self
 
     def _seeds(self, side: str) -> dict[tuple[int, ...], list[np.ndarray]]:
-        """Sampled configurations of one arm, binned by the cells of its upper arm and forearm (built on first use)."""
+        """Sampled configurations of one arm (its joints only), binned by the cells of its upper arm and forearm:
+        per cell pair the `seeds_per_cell` nearest their cells' centres (built on first use)."""
         if side not in self._seed_table:
+            qs, vecs = self._samples_of(side)
+            keys = _cell_keys(vecs.reshape(-1, 3)).reshape(len(qs), -1)
+            centres = np.array([_CELL_CENTRES[c] for c in range(-2, 24)])[keys + 2]
+            order = np.lexsort((-np.einsum("nkj,nkj->n", vecs, centres), *keys.T[::-1]))
+            sorted_keys = keys[order]
+            first = np.r_[True, np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1)]
+            rank = np.arange(len(order)) - np.flatnonzero(first)[np.cumsum(first) - 1]
+            table: dict[tuple[int, ...], list[np.ndarray]] = {}
+            for i in order[rank < self.seeds_per_cell]:
+                table.setdefault(tuple(int(c) for c in keys[i]), []).append(qs[i])
+            self._seed_table[side] = table
+        return self._seed_table[side]
+
+    def _samples_of(self, side: str) -> tuple[np.ndarray, np.ndarray]:
+        """`seed_samples` uniform samples of one arm's joints (the rest at rest) and the unit body-frame directions
+        of its upper arm and forearm at each (a fixed seed: decoding is repeatable)."""
+        if side not in self._samples:
             r = self.robot
-            m, d = r.model, r.data
             idx = self.arm_index[side]
             rng = np.random.default_rng(0)
-            frames = [r.part_frames[p] for p in self.arms[side]]
             qs = np.tile(r.rest, (self.seed_samples, 1))
             qs[:, idx] = rng.uniform(self.lower[idx], self.upper[idx], size=(self.seed_samples, len(idx)))
-            vecs = np.empty((self.seed_samples, len(frames), 3))
-            for i, q in enumerate(qs):
-                pin.framesForwardKinematics(m, d, r.full_q(q))
-                rb = d.oMf[r.body_frame].rotation @ r.body_axes
-                for k, (a, b) in enumerate(frames):
-                    vecs[i, k] = rb.T @ (d.oMf[b].translation - d.oMf[a].translation)
+            vecs = segment_vectors(r, qs, [r.part_frames[p] for p in self.arms[side]])
             vecs /= np.linalg.norm(vecs, axis=2, keepdims=True)
-            keys = _cell_keys(vecs.reshape(-1, 3)).reshape(len(qs), len(frames))
-            # prefer samples near the cells' centres
-            closeness = np.einsum("nkj,nkj->n", vecs, np.array([[_CELL_CENTRES[int(c)] for c in row] for row in keys]))
-            table: dict[tuple[int, ...], list[np.ndarray]] = {}
-            for i in np.argsort(-closeness):
-                bucket = table.setdefault(tuple(int(c) for c in keys[i]), [])
-                if len(bucket) < self.seeds_per_cell:
-                    bucket.append(qs[i])
-            self._seed_table[side] = table
-            self._samples[side] = (qs, vecs)
-        return self._seed_table[side]
+            self._samples[side] = (qs[:, idx], vecs)
+        return self._samples[side]
 
     def _gauss_newton(self, targets: dict[str, np.ndarray], q: np.ndarray, yaw: float | None,
                       collide: bool, keep: dict[str, Symbol] | None = None) -> Solution:
