@@ -1,7 +1,8 @@
 """Decoder benchmark: every state of the 92-gesture library and every upper-arm x forearm cell pair, per robot.
 
 Measures angle error (median, p95), the share of states re-encoding to the target cell (overall and over cell
-pairs that dense sampling of the joint space finds reachable without self-collision), joint-limit violations,
+pairs that dense sampling of the joint space finds reachable without self-collision: clear of the body by the
+decoder's safety margin, and, for comparison, merely not touching it), joint-limit violations,
 collisions and time per key pose, for the QP decoder, for placo's KinematicsSolver with AxisAlign tasks and
 (gesturebot, lfo9) for the kits' own table lookup.
 
@@ -51,7 +52,8 @@ class Tally:
     errors: dict[str, list[float]] = field(default_factory=dict)
     same: dict[str, list[bool]] = field(default_factory=dict)
     pair_same: list[bool] = field(default_factory=list)
-    pair_reachable: list[bool] = field(default_factory=list)
+    pair_reachable: list[bool] = field(default_factory=list)       # clear by the decoder's margin
+    pair_touching: list[bool] = field(default_factory=list)        # reachable only closer than the margin
     pair_errors: list[float] = field(default_factory=list)
     violations: int = 0
     collisions: int = 0
@@ -85,14 +87,17 @@ def arm_joints(robot: RobotModel, side: str) -> np.ndarray:
 
 
 def reachable_pairs(robot: RobotModel, side: str, collider: SelfCollision | None, samples: int,
-                    rng: np.random.Generator) -> set[tuple[int, int]]:
-    """(upper-arm cell, forearm cell) pairs some collision-free sample of the arm's joint space lands in."""
+                    rng: np.random.Generator) -> tuple[set[tuple[int, int]], set[tuple[int, int]]]:
+    """(upper-arm cell, forearm cell) pairs some sample of the arm's joint space lands in: those with a sample
+    clear of every checked pair by the collider's margin (what the decoder keeps), and those with a sample that
+    is only not penetrating. A pair whose first 30 samples all fail the margin is given up (a sparse estimate)."""
     idx = arm_joints(robot, side)
     lo, hi = robot.limits.lower[idx], robot.limits.upper[idx]
     m, d = robot.model, robot.data
     fu = robot.part_frames[f"{side}_upper_arm"]
     ff = robot.part_frames[f"{side}_forearm"]
-    found: set[tuple[int, int]] = set()
+    clear: set[tuple[int, int]] = set()
+    touching: set[tuple[int, int]] = set()
     tries: dict[tuple[int, int], int] = {}
     base = robot.rest.copy()
     for _ in range(samples):
@@ -104,12 +109,15 @@ def reachable_pairs(robot: RobotModel, side: str, collider: SelfCollision | None
         vu = rb.T @ (d.oMf[fu[1]].translation - d.oMf[fu[0]].translation)
         vf = rb.T @ (d.oMf[ff[1]].translation - d.oMf[ff[0]].translation)
         key = tuple(int(c) for c in cell_id(np.stack([vu, vf])))
-        if key in found or tries.get(key, 0) >= 30:
+        if key in clear or tries.get(key, 0) >= 30:
             continue
         tries[key] = tries.get(key, 0) + 1
-        if collider is None or collider.min_distance(full) > 0.0:
-            found.add(key)
-    return found
+        dist = float("inf") if collider is None else collider.min_distance(full, within=collider.margin)
+        if dist >= (collider.margin if collider else 0.0):
+            clear.add(key)
+        elif dist > 0.0:
+            touching.add(key)
+    return clear, touching - clear
 
 
 def library_targets(robot: RobotModel) -> list[list[tuple[dict, dict, float]]]:
@@ -253,7 +261,8 @@ def run(robot: RobotModel, methods: dict, collider: SelfCollision | None, librar
                 tally.violations += int(np.sum((q < lim.lower - 1e-9) | (q > lim.upper + 1e-9)))
                 if collider is not None:
                     tally.collisions += int(collider.min_distance(robot.full_q(q)) < 0.0)
-                tally.pair_reachable.append(key in reach_by_side[side])
+                tally.pair_reachable.append(key in reach_by_side[side][0])
+                tally.pair_touching.append(key in reach_by_side[side][1])
                 tally.pair_same.append(all(report[f"{side}_{p}"]["achieved"] == report[f"{side}_{p}"]["target"]
                                            for p in ARM_PARTS))
                 tally.pair_errors += [report[f"{side}_{p}"]["error_deg"] for p in ARM_PARTS]
@@ -265,6 +274,7 @@ def summary(name: str, method: str, t: Tally) -> list[str]:
     arm = [e for p, v in t.errors.items() if p != "head" for e in v]
     arm_same = [s for p, v in t.same.items() if p != "head" for s in v]
     reach = np.array(t.pair_reachable, bool)
+    touching = np.array(t.pair_touching, bool)
     same = np.array(t.pair_same, bool)
     lines = [f"{name:<11} {method:<6} library arms: median {np.median(arm):6.2f} deg  p95 {np.percentile(arm, 95):6.2f}"
              f"  same cell {100 * np.mean(arm_same):5.1f}%  ({len(arm)} part-states)"]
@@ -276,7 +286,9 @@ def summary(name: str, method: str, t: Tally) -> list[str]:
         pe = np.array(t.pair_errors)
         lines.append(f"{'':<18} cell pairs: {len(same)}, reachable {reach.sum()}, same cell {100 * same.mean():5.1f}%"
                      f" all / {100 * same[reach].mean() if reach.any() else float('nan'):5.1f}% reachable"
-                     f" (missed reachable: {int((reach & ~same).sum())}); pair error median {np.median(pe):.2f}"
+                     f" (missed reachable: {int((reach & ~same).sum())}; reachable only closer than the margin:"
+                     f" {touching.sum()}, {int((touching & same).sum())} of them in the cell anyway);"
+                     f" pair error median {np.median(pe):.2f}"
                      f" p95 {np.percentile(pe, 95):.2f} deg")
     lines.append(f"{'':<18} limit violations {t.violations}, colliding poses {t.collisions}, "
                  f"{1000 * t.seconds / max(t.poses, 1):.2f} ms per key pose ({t.poses} poses; library "
@@ -310,11 +322,14 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         reach = {s: reachable_pairs(robot, s, collider, args.samples, rng) for s in sides}
         t_reach = time.perf_counter() - t0
+        margin = collider.margin if collider else 0.0
         library = library_targets(robot)
         pairs = {s: pair_targets(robot, s) for s in sides}
         print(f"{name}: {robot.dof} DOF, parts {', '.join(robot.parts)}, solver {decoder.solver}, "
               f"{len(collider.pairs) if collider else 0} collision pairs, decoder set-up {t_setup:.2f} s; reachable pairs "
-              f"{', '.join(f'{s} {len(reach[s])}/676' for s in sides)} ({args.samples} samples/arm, {t_reach:.0f} s)")
+              f"{', '.join(f'{s} {len(reach[s][0])}/676' for s in sides)} clear by {margin} m, "
+              f"{', '.join(f'{s} {len(reach[s][1])}' for s in sides)} more only touching "
+              f"({args.samples} samples/arm, {t_reach:.0f} s)")
         methods = {"qp": lambda tg, q, y, own: decoder.solve(tg, q, y, cells=own).q}
         if name in placo_on:
             t0 = time.perf_counter()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -114,7 +115,7 @@ class Decoder:
                  damping: float = 1e-4, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 2e-5,
                  rtol: float = 1e-6, stall: float = 1e-4, settle: float = 5.0,
                  trust_radius: float = 0.6, growth: float = 1.5, collision: bool = True, margin: float = 0.01,
-                 activation: float = 0.04, seed_samples: int = 100_000, seeds_per_cell: int = 16,
+                 activation: float = 0.04, seed_samples: int = 100_000, seeds_per_cell: int = 64,
                  seeds_tried: int = 4) -> None:
         self.robot = robot
         self.seed_samples = seed_samples
@@ -289,24 +290,29 @@ class Decoder:
 
     def _reseed(self, side: str, sol: Solution, targets: dict[str, np.ndarray], yaw: float | None,
                 cells: dict[str, Symbol]) -> Solution:
-        """Re-solve one arm from sampled starts. In order: collision-free samples in its target cells (plain, then
-        keeping the cells), one colliding sample in the cells pushed out of collision while keeping them (the
-        costliest solve: only where no free sample did it), then the samples nearest the targets. The first start
-        that lands in the cells wins; otherwise the lowest cost (the warm start's solution unless one is better)."""
+        """Re-solve one arm from sampled starts (see _starts). The first start that lands in the cells wins;
+        otherwise the lowest cost (the warm start's solution unless one is better)."""
         parts = self.arms[side]
         if not all(p in cells for p in parts):
             return sol
-        key = tuple(_symbol_key(cells[p]) for p in parts)
+        best = sol
+        for start, keep in self._starts(side, sol, cells):
+            trial = self._solve_from(targets, start, yaw, keep=keep)
+            if side not in self._missed_sides(trial.q, cells):
+                return trial
+            if trial.cost < best.cost - 1e-6:
+                best = trial
+        return best
+
+    def _starts(self, side: str, sol: Solution, cells: dict[str, Symbol]) -> Iterator[tuple[np.ndarray, dict | None]]:
+        """Collision-free starts for one arm, as (configuration, cells to keep), each made only when the ones before
+        it failed: up to `seeds_tried` samples in the target cells, nearest the cells' centres first (plain, then
+        keeping the cells), then the two samples nearest the targets where nearer than the solution (it stopped in
+        a local minimum). Colliding samples are passed over: on g1, pushing one out of collision under the cell
+        rows cost 19 ms a time and found no reachable cell pair that a free sample did not."""
+        parts = self.arms[side]
         idx = self.arm_index[side]
         col = self.collision
-        qs, vecs = self._samples_of(side)
-        goal = np.array([cells[p].vector() for p in parts])
-        # samples nearer the targets than the solution itself (Gauss-Newton stopped in a local minimum)
-        dirs = self.robot.segment_directions(sol.q)
-        current = sum(2.0 - 2.0 * float(dirs[p] @ g) for p, g in zip(parts, goal))
-        cost = 2.0 * len(parts) - 2.0 * np.einsum("nkj,kj->n", vecs, goal)
-        two = np.argpartition(cost, 1)[:2] if len(cost) > 2 else np.arange(len(cost))
-        nearest = [qs[i] for i in two[np.argsort(cost[two])] if cost[i] < current - 1e-3]
 
         def placed(seed: np.ndarray) -> tuple[np.ndarray, bool]:
             start = sol.q.copy()
@@ -314,24 +320,26 @@ class Decoder:
             return start, col is not None and col.collides(self.robot.full_q(start))
 
         kept = {p: cells[p] for p in parts}
-        in_cells = [placed(seed) for seed in self._seeds(side).get(key, [])]
-        free = [q for q, hit in in_cells if not hit][:self.seeds_tried]
-        trials = [(q, keep, False) for q in free for keep in (None, kept)]
-        trials += [(q, kept, True) for q, hit in in_cells if hit][:1]
-        trials += [(q, None, False) for q, hit in map(placed, nearest) if not hit]
-        best = sol
-        for start, keep, push_out in trials:
-            if push_out:
-                trial = self._gauss_newton(targets, start, yaw, collide=True, keep=keep)
-                if col.collides(self.robot.full_q(trial.q)):   # not pushed out: never a colliding answer
-                    continue
-            else:
-                trial = self._solve_from(targets, start, yaw, keep=keep)
-            if side not in self._missed_sides(trial.q, cells):
-                return trial
-            if trial.cost < best.cost - 1e-6:
-                best = trial
-        return best
+        tried = 0
+        for seed in self._seeds(side).get(tuple(_symbol_key(cells[p]) for p in parts), []):
+            start, hit = placed(seed)
+            if not hit:
+                yield start, None
+                yield start, kept
+                tried += 1
+                if tried == self.seeds_tried:
+                    break
+        qs, vecs = self._samples_of(side)
+        goal = np.array([cells[p].vector() for p in parts])
+        dirs = self.robot.segment_directions(sol.q)
+        current = sum(2.0 - 2.0 * float(dirs[p] @ g) for p, g in zip(parts, goal))
+        cost = 2.0 * len(parts) - 2.0 * np.einsum("nkj,kj->n", vecs, goal)
+        two = np.argpartition(cost, 1)[:2] if len(cost) > 2 else np.arange(len(cost))
+        for i in two[np.argsort(cost[two])]:
+            if cost[i] < current - 1e-3:
+                start, hit = placed(qs[i])
+                if not hit:
+                    yield start, None
 
     def prepare(self) -> "Decoder":
         """Build the per-arm tables of sampled starts now (else on the first key pose that needs one)."""
@@ -423,6 +431,8 @@ class Decoder:
                     floor = 0.0 if dmin >= 0.0 else dmin - 1e-9
                     if min((res.min_distance for res in closest[1]), default=float("inf")) < floor:
                         rho = -1.0  # the step went into (or deeper into) a collision
+                if rho > 1e-4 and keep and not self._in_cells(task, at, keep):
+                    rho = -1.0  # the step left a cell it was to keep
                 if debug:
                     log.debug("iteration %d: cost %.3e, predicted %.3e, ratio %.3f, step %.3e, radius %.3e",
                               it, f, pred, rho, alpha * step, radius)
@@ -453,6 +463,13 @@ class Decoder:
             elif alpha < 1.0 or rho < 0.25:
                 radius = max(alpha * step, 1e-3)
         return Solution(q=q, cost=f, iterations=it, converged=converged)
+
+    def _in_cells(self, task: tuple, at: tuple, keep: dict[str, Symbol]) -> bool:
+        """Whether every part in keep lies in its cell at the configuration _residual just evaluated."""
+        parts, u = task[0], at[1]
+        body = self.robot.body_rotation()
+        kept = [parts.index(p) for p in keep]
+        return bool(np.all(_cell_keys(u[kept] @ body) == [_symbol_key(sym) for sym in keep.values()]))
 
     def _rows(self, q, targets, res, jac, col, keep, closest=None) -> tuple[np.ndarray | None, np.ndarray | None, float]:
         """Inequality rows G dq <= h (collision distances; for parts in keep, their cells' half-spaces) and the
@@ -637,17 +654,16 @@ class SelfCollision:
         return np.array(near, dtype=int), [pin.computeDistance(self.geom_model, gd, k) for k in near]
 
     def collides(self, q_full: np.ndarray) -> bool:
-        """Whether some checked pair penetrates: a broad-phase boolean test (bounding boxes first, stopping at the
-        first hit; several times cheaper than testing every pair), then exact distances where it hits."""
+        """Whether some checked pair touches (closer than 1 um): coal's broad phase (bounding boxes first) with its
+        exact narrow phase on the convex hulls, stopping at the first hit; on 3000 random g1 poses it agreed with the
+        signed distances everywhere, at 35 us against 460 us for the distances (penetration depths are costly)."""
         if not self.pairs:
             return False
         gd = self._placed(q_full, _TOUCH)
         if self._broad is None:
             self._broad = pin.BroadPhaseManager_NaiveCollisionManager(self.robot.model, self.geom_model, gd)
         self._broad.update(False)
-        if not pin.computeCollisions(self._broad, True):
-            return False
-        return self.min_distance(q_full, within=_TOUCH) < 0.0
+        return bool(pin.computeCollisions(self._broad, True))
 
     def min_distance(self, q_full: np.ndarray, within: float | None = None) -> float:
         """Smallest signed distance over the checked pairs closer than `within` (default: activation; metres,
