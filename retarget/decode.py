@@ -263,7 +263,7 @@ class Decoder:
         if not cells:
             return sol
         for side in self._missed_sides(sol.q, cells):
-            sol = self._reseed(side, sol, targets, yaw, cells)
+            sol = self._reseed(side, sol, q0, targets, yaw, cells)
         return sol
 
     def _solve_from(self, targets: dict[str, np.ndarray], start: np.ndarray, yaw: float | None,
@@ -288,7 +288,7 @@ class Decoder:
         missed = {side for (side, p), g in zip(named, got) if int(g) != _symbol_key(cells[p])}
         return [side for side in self.arms if side in missed]
 
-    def _reseed(self, side: str, sol: Solution, targets: dict[str, np.ndarray], yaw: float | None,
+    def _reseed(self, side: str, sol: Solution, q0: np.ndarray, targets: dict[str, np.ndarray], yaw: float | None,
                 cells: dict[str, Symbol]) -> Solution:
         """Re-solve one arm from sampled starts (see _starts). The first start that lands in the cells wins;
         otherwise the lowest cost (the warm start's solution unless one is better)."""
@@ -296,7 +296,7 @@ class Decoder:
         if not all(p in cells for p in parts):
             return sol
         best = sol
-        for start, keep in self._starts(side, sol, cells):
+        for start, keep in self._starts(side, (sol.q, q0), cells):
             trial = self._solve_from(targets, start, yaw, keep=keep)
             if side not in self._missed_sides(trial.q, cells):
                 return trial
@@ -304,20 +304,26 @@ class Decoder:
                 best = trial
         return best
 
-    def _starts(self, side: str, sol: Solution, cells: dict[str, Symbol]) -> Iterator[tuple[np.ndarray, dict | None]]:
+    def _starts(self, side: str, bases: tuple[np.ndarray, ...], cells: dict[str, Symbol]
+                ) -> Iterator[tuple[np.ndarray, dict | None]]:
         """Collision-free starts for one arm, as (configuration, cells to keep), each made only when the ones before
         it failed: up to `seeds_tried` samples in the target cells, nearest the cells' centres first (plain, then
         keeping the cells), then the two samples nearest the targets where nearer than the solution (it stopped in
-        a local minimum). Colliding samples are passed over: on g1, pushing one out of collision under the cell
-        rows cost 19 ms a time and found no reachable cell pair that a free sample did not."""
+        a local minimum). A sample takes the other joints from the first of `bases` (the solution, then the warm
+        start: collision rows may have moved the other arm or the head into the way) where it does not collide.
+        Colliding samples are passed over: on g1, pushing one out of collision under the cell rows cost 19 ms a
+        time and found no reachable cell pair that a free sample did not."""
         parts = self.arms[side]
         idx = self.arm_index[side]
         col = self.collision
 
         def placed(seed: np.ndarray) -> tuple[np.ndarray, bool]:
-            start = sol.q.copy()
-            start[idx] = seed
-            return start, col is not None and col.collides(self.robot.full_q(start))
+            for base in bases:
+                start = base.copy()
+                start[idx] = seed
+                if col is None or not col.collides(self.robot.full_q(start)):
+                    return start, False
+            return start, True
 
         kept = {p: cells[p] for p in parts}
         tried = 0
@@ -331,7 +337,7 @@ class Decoder:
                     break
         qs, vecs = self._samples_of(side)
         goal = np.array([cells[p].vector() for p in parts])
-        dirs = self.robot.segment_directions(sol.q)
+        dirs = self.robot.segment_directions(bases[0])
         current = sum(2.0 - 2.0 * float(dirs[p] @ g) for p, g in zip(parts, goal))
         cost = 2.0 * len(parts) - 2.0 * np.einsum("nkj,kj->n", vecs, goal)
         two = np.argpartition(cost, 1)[:2] if len(cost) > 2 else np.arange(len(cost))
