@@ -115,11 +115,11 @@ class Decoder:
                  damping: float = 1e-4, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 2e-5,
                  rtol: float = 1e-6, stall: float = 1e-4, settle: float = 5.0,
                  trust_radius: float = 0.6, growth: float = 1.5, collision: bool = True, margin: float = 0.01,
-                 activation: float = 0.04, seed_samples: int = 100_000, seeds_per_cell: int = 64,
+                 activation: float = 0.04, seed_samples: int = 100_000, seed_checks: int = 256,
                  seeds_tried: int = 4) -> None:
         self.robot = robot
         self.seed_samples = seed_samples
-        self.seeds_per_cell = seeds_per_cell
+        self.seed_checks = seed_checks
         self.seeds_tried = seeds_tried
         self._seed_table: dict[str, dict] = {}
         self._samples: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -307,7 +307,8 @@ class Decoder:
     def _starts(self, side: str, bases: tuple[np.ndarray, ...], cells: dict[str, Symbol]
                 ) -> Iterator[tuple[np.ndarray, dict | None]]:
         """Collision-free starts for one arm, as (configuration, cells to keep), each made only when the ones before
-        it failed: up to `seeds_tried` samples in the target cells, nearest the cells' centres first (plain, then
+        it failed: up to `seeds_tried` collision-free samples among the first `seed_checks` in the target cells,
+        nearest the cells' centres first (plain, then
         keeping the cells), then the two samples nearest the targets where nearer than the solution (it stopped in
         a local minimum). A sample takes the other joints from the first of `bases` (the solution, then the warm
         start: collision rows may have moved the other arm or the head into the way) where it does not collide.
@@ -317,8 +318,10 @@ class Decoder:
         idx = self.arm_index[side]
         col = self.collision
 
+        distinct = [b for k, b in enumerate(bases) if not any(np.array_equal(b, a) for a in bases[:k])]
+
         def placed(seed: np.ndarray) -> tuple[np.ndarray, bool]:
-            for base in bases:
+            for base in distinct:
                 start = base.copy()
                 start[idx] = seed
                 if col is None or not col.collides(self.robot.full_q(start)):
@@ -327,15 +330,16 @@ class Decoder:
 
         kept = {p: cells[p] for p in parts}
         tried = 0
-        for seed in self._seeds(side).get(tuple(_symbol_key(cells[p]) for p in parts), []):
-            start, hit = placed(seed)
+        qs, vecs = self._samples_of(side)
+        members = self._seeds(side).get(tuple(_symbol_key(cells[p]) for p in parts), ())
+        for i in members[:self.seed_checks]:
+            start, hit = placed(qs[i])
             if not hit:
                 yield start, None
                 yield start, kept
                 tried += 1
                 if tried == self.seeds_tried:
                     break
-        qs, vecs = self._samples_of(side)
         goal = np.array([cells[p].vector() for p in parts])
         dirs = self.robot.segment_directions(bases[0])
         current = sum(2.0 - 2.0 * float(dirs[p] @ g) for p, g in zip(parts, goal))
@@ -353,21 +357,18 @@ class Decoder:
             self._seeds(side)
         return self
 
-    def _seeds(self, side: str) -> dict[tuple[int, ...], list[np.ndarray]]:
-        """Sampled configurations of one arm (its joints only), binned by the cells of its upper arm and forearm:
-        per cell pair the `seeds_per_cell` nearest their cells' centres (built on first use)."""
+    def _seeds(self, side: str) -> dict[tuple[int, ...], np.ndarray]:
+        """Indices of one arm's samples (see _samples_of) per cell pair of its upper arm and forearm, nearest their
+        cells' centres first (built on first use)."""
         if side not in self._seed_table:
             qs, vecs = self._samples_of(side)
             keys = _cell_keys(vecs.reshape(-1, 3)).reshape(len(qs), -1)
             centres = np.array([_CELL_CENTRES[c] for c in range(-2, 24)])[keys + 2]
             order = np.lexsort((-np.einsum("nkj,nkj->n", vecs, centres), *keys.T[::-1]))
             sorted_keys = keys[order]
-            first = np.r_[True, np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1)]
-            rank = np.arange(len(order)) - np.flatnonzero(first)[np.cumsum(first) - 1]
-            table: dict[tuple[int, ...], list[np.ndarray]] = {}
-            for i in order[rank < self.seeds_per_cell]:
-                table.setdefault(tuple(int(c) for c in keys[i]), []).append(qs[i])
-            self._seed_table[side] = table
+            bounds = np.flatnonzero(np.r_[True, np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1), True])
+            self._seed_table[side] = {tuple(int(c) for c in sorted_keys[a]): order[a:b]
+                                      for a, b in zip(bounds[:-1], bounds[1:])}
         return self._seed_table[side]
 
     def _samples_of(self, side: str) -> tuple[np.ndarray, np.ndarray]:
