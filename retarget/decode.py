@@ -115,7 +115,7 @@ class Decoder:
                  damping: float = 1e-4, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 2e-5,
                  rtol: float = 1e-6, stall: float = 1e-4, settle: float = 5.0,
                  trust_radius: float = 0.6, growth: float = 1.5, collision: bool = True, margin: float = 0.01,
-                 activation: float = 0.04, seed_samples: int = 100_000, seed_checks: int = 256,
+                 activation: float = 0.04, seed_samples: int = 100_000, seed_checks: int = 64,
                  seeds_tried: int = 4) -> None:
         self.robot = robot
         self.seed_samples = seed_samples
@@ -307,8 +307,8 @@ class Decoder:
     def _starts(self, side: str, bases: tuple[np.ndarray, ...], cells: dict[str, Symbol]
                 ) -> Iterator[tuple[np.ndarray, dict | None]]:
         """Collision-free starts for one arm, as (configuration, cells to keep), each made only when the ones before
-        it failed: up to `seeds_tried` collision-free samples among the first `seed_checks` in the target cells,
-        nearest the cells' centres first (plain, then
+        it failed: up to `seeds_tried` collision-free samples among `seed_checks` spread over those in the target
+        cells, nearest the cells' centres first (plain, then
         keeping the cells), then the two samples nearest the targets where nearer than the solution (it stopped in
         a local minimum). A sample takes the other joints from the first of `bases` (the solution, then the warm
         start: collision rows may have moved the other arm or the head into the way) where it does not collide.
@@ -332,7 +332,9 @@ class Decoder:
         tried = 0
         qs, vecs = self._samples_of(side)
         members = self._seeds(side).get(tuple(_symbol_key(cells[p]) for p in parts), ())
-        for i in members[:self.seed_checks]:
+        if len(members) > self.seed_checks:   # spread over the pair (its centre may be all collision), centre first
+            members = members[np.linspace(0, len(members) - 1, self.seed_checks).astype(int)]
+        for i in members:
             start, hit = placed(qs[i])
             if not hit:
                 yield start, None

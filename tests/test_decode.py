@@ -156,6 +156,18 @@ def test_reachable_cells_are_reached_exactly_with_the_rest_term_small():
         assert info["achieved"] == info["target"] and info["error_deg"] < 2.0
 
 
+def test_a_hard_cell_pair_is_reached_from_rest_without_collision():
+    """g1's right upper arm forward-low with the forearm backward-high: the direct solve ends far off and in
+    collision; a collision-free sampled start in the cells, kept inside them, lands there."""
+    r = robot("g1")
+    state = {"right_upper_arm": Symbol(Direction.FORWARD, Level.LOW),
+             "right_forearm": Symbol(Direction.BACKWARD, Level.HIGH)}
+    kp = decode(arm_score(state), r, decoder=decoder("g1"))
+    for part in state:
+        assert kp.parts[0][part]["achieved"] == kp.parts[0][part]["target"], (part, kp.parts[0][part])
+    assert not decoder("g1").collision.collides(r.full_q(kp.q[0]))
+
+
 def test_hand_follows_the_forearm_and_missing_parts_are_logged_once(caplog):
     r = robot("g1")
     state = {"left_upper_arm": Symbol(Direction.LEFT, Level.MIDDLE), "left_forearm": Symbol(Direction.FORWARD, Level.MIDDLE),
