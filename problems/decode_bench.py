@@ -53,7 +53,7 @@ class Tally:
     same: dict[str, list[bool]] = field(default_factory=dict)
     pair_same: list[bool] = field(default_factory=list)
     pair_reachable: list[bool] = field(default_factory=list)       # clear by the decoder's margin
-    pair_touching: list[bool] = field(default_factory=list)        # reachable only closer than the margin
+    pair_within_margin: list[bool] = field(default_factory=list)        # reachable only closer than the margin
     pair_errors: list[float] = field(default_factory=list)
     violations: int = 0
     collisions: int = 0
@@ -90,14 +90,15 @@ def reachable_pairs(robot: RobotModel, side: str, collider: SelfCollision | None
                     rng: np.random.Generator) -> tuple[set[tuple[int, int]], set[tuple[int, int]]]:
     """(upper-arm cell, forearm cell) pairs some sample of the arm's joint space lands in: those with a sample
     clear of every checked pair by the collider's margin (what the decoder keeps), and those with a sample that
-    is only not penetrating. A pair whose first 30 samples all fail the margin is given up (a sparse estimate)."""
+    is only not touching (closer than the margin). A pair whose first 30 samples all fail the margin is given up
+    (a sparse estimate)."""
     idx = arm_joints(robot, side)
     lo, hi = robot.limits.lower[idx], robot.limits.upper[idx]
     m, d = robot.model, robot.data
     fu = robot.part_frames[f"{side}_upper_arm"]
     ff = robot.part_frames[f"{side}_forearm"]
     clear: set[tuple[int, int]] = set()
-    touching: set[tuple[int, int]] = set()
+    within_margin: set[tuple[int, int]] = set()
     tries: dict[tuple[int, int], int] = {}
     base = robot.rest.copy()
     for _ in range(samples):
@@ -116,8 +117,8 @@ def reachable_pairs(robot: RobotModel, side: str, collider: SelfCollision | None
         if dist >= (collider.margin if collider else 0.0):
             clear.add(key)
         elif dist > 0.0:
-            touching.add(key)
-    return clear, touching - clear
+            within_margin.add(key)
+    return clear, within_margin - clear
 
 
 def library_targets(robot: RobotModel) -> list[list[tuple[dict, dict, float]]]:
@@ -262,7 +263,7 @@ def run(robot: RobotModel, methods: dict, collider: SelfCollision | None, librar
                 if collider is not None:
                     tally.collisions += int(collider.min_distance(robot.full_q(q)) < 0.0)
                 tally.pair_reachable.append(key in reach_by_side[side][0])
-                tally.pair_touching.append(key in reach_by_side[side][1])
+                tally.pair_within_margin.append(key in reach_by_side[side][1])
                 tally.pair_same.append(all(report[f"{side}_{p}"]["achieved"] == report[f"{side}_{p}"]["target"]
                                            for p in ARM_PARTS))
                 tally.pair_errors += [report[f"{side}_{p}"]["error_deg"] for p in ARM_PARTS]
@@ -274,7 +275,7 @@ def summary(name: str, method: str, t: Tally) -> list[str]:
     arm = [e for p, v in t.errors.items() if p != "head" for e in v]
     arm_same = [s for p, v in t.same.items() if p != "head" for s in v]
     reach = np.array(t.pair_reachable, bool)
-    touching = np.array(t.pair_touching, bool)
+    within = np.array(t.pair_within_margin, bool)
     same = np.array(t.pair_same, bool)
     lines = [f"{name:<11} {method:<6} library arms: median {np.median(arm):6.2f} deg  p95 {np.percentile(arm, 95):6.2f}"
              f"  same cell {100 * np.mean(arm_same):5.1f}%  ({len(arm)} part-states)"]
@@ -287,7 +288,7 @@ def summary(name: str, method: str, t: Tally) -> list[str]:
         lines.append(f"{'':<18} cell pairs: {len(same)}, reachable {reach.sum()}, same cell {100 * same.mean():5.1f}%"
                      f" all / {100 * same[reach].mean() if reach.any() else float('nan'):5.1f}% reachable"
                      f" (missed reachable: {int((reach & ~same).sum())}; reachable only closer than the margin:"
-                     f" {touching.sum()}, {int((touching & same).sum())} of them in the cell anyway);"
+                     f" {within.sum()}, {int((within & same).sum())} of them in the cell anyway);"
                      f" pair error median {np.median(pe):.2f}"
                      f" p95 {np.percentile(pe, 95):.2f} deg")
     lines.append(f"{'':<18} limit violations {t.violations}, colliding poses {t.collisions}, "
@@ -328,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name}: {robot.dof} DOF, parts {', '.join(robot.parts)}, solver {decoder.solver}, "
               f"{len(collider.pairs) if collider else 0} collision pairs, decoder set-up {t_setup:.2f} s; reachable pairs "
               f"{', '.join(f'{s} {len(reach[s][0])}/676' for s in sides)} clear by {margin} m, "
-              f"{', '.join(f'{s} {len(reach[s][1])}' for s in sides)} more only touching "
+              f"{', '.join(f'{s} {len(reach[s][1])}' for s in sides)} more only within it "
               f"({args.samples} samples/arm, {t_reach:.0f} s)")
         methods = {"qp": lambda tg, q, y, own: decoder.solve(tg, q, y, cells=own).q}
         if name in placo_on:

@@ -209,7 +209,7 @@ class Decoder:
         oMf = d.oMf
         k = 3 * len(parts)
         res = np.empty(k + (1 if yaw is not None and self.yaw_index is not None else 0))
-        u = length = dw = None
+        u = length = dw = rb = None
         if parts:
             rb = oMf[r.body_frame].rotation @ r.body_axes
             pos = np.array([oMf[f].translation for f in frames])
@@ -221,14 +221,14 @@ class Decoder:
         if len(res) > k:
             i = self.yaw_index
             res[k] = self._yaw_weight * (self.yaw_sign * (q[i] - r.rest[i]) - yaw)
-        return res, (len(res), u, length, dw)
+        return res, (len(res), u, length, dw, rb)
 
     def _jacobian(self, task: tuple, at: tuple) -> np.ndarray:
         """The residual's Jacobian over joint_names, from the joint Jacobians _residual left in the data."""
         r = self.robot
         m, d = r.model, r.data
         parts, frames, ends, T = task
-        rows, u, length, dw = at
+        rows, u, length, dw, _ = at
         k = 3 * len(parts)
         jac = np.zeros((rows, r.dof))
         if parts:
@@ -290,15 +290,17 @@ class Decoder:
 
     def _reseed(self, side: str, sol: Solution, q0: np.ndarray, targets: dict[str, np.ndarray], yaw: float | None,
                 cells: dict[str, Symbol]) -> Solution:
-        """Re-solve one arm from sampled starts (see _starts). The first start that lands in the cells wins;
-        otherwise the lowest cost (the warm start's solution unless one is better)."""
+        """Re-solve one arm from sampled starts (see _starts). The first start that lands this arm in its cells,
+        and no other arm out of cells it was in, wins; otherwise the lowest cost (the warm start's solution unless
+        one is better)."""
         parts = self.arms[side]
         if not all(p in cells for p in parts):
             return sol
+        missed = set(self._missed_sides(sol.q, cells))
         best = sol
         for start, keep in self._starts(side, (sol.q, q0), cells):
             trial = self._solve_from(targets, start, yaw, keep=keep)
-            if side not in self._missed_sides(trial.q, cells):
+            if set(self._missed_sides(trial.q, cells)) <= missed - {side}:
                 return trial
             if trial.cost < best.cost - 1e-6:
                 best = trial
@@ -340,7 +342,7 @@ class Decoder:
                 yield start, None
                 yield start, kept
                 tried += 1
-                if tried == self.seeds_tried:
+                if tried >= self.seeds_tried:
                     break
         goal = np.array([cells[p].vector() for p in parts])
         dirs = self.robot.segment_directions(bases[0])
@@ -475,8 +477,7 @@ class Decoder:
 
     def _in_cells(self, task: tuple, at: tuple, keep: dict[str, Symbol]) -> bool:
         """Whether every part in keep lies in its cell at the configuration _residual just evaluated."""
-        parts, u = task[0], at[1]
-        body = self.robot.body_rotation()
+        parts, u, body = task[0], at[1], at[4]
         kept = [parts.index(p) for p in keep]
         return bool(np.all(_cell_keys(u[kept] @ body) == [_symbol_key(sym) for sym in keep.values()]))
 
@@ -717,7 +718,7 @@ class SelfCollision:
 
 
 _DIST_REQUEST = coal.DistanceRequest()
-_TOUCH = 1e-6  # security margin of the penetration test: pairs this close get an exact distance
+_TOUCH = 1e-6  # security margin of the collision verdict: pairs closer than this (1 um) count as colliding
 
 
 def coal_distance(g1, m1: pin.SE3, g2, m2: pin.SE3) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:

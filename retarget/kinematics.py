@@ -41,6 +41,8 @@ def segment_vectors(robot, qs: np.ndarray, frame_pairs: list[tuple[int, int]]) -
     """[N, P, 3] vectors from frame a to frame b of each pair, in the performer's body frame, at each row of qs
     (configurations over robot.joint_names; the other joints at rest)."""
     qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    if len(qs) == 0:
+        return np.empty((0, len(frame_pairs), 3))
     m, d = robot.model, robot.data
     wanted = [robot.body_frame] + [f for pair in frame_pairs for f in pair]
     chain = sorted({j for f in wanted for j in m.supports[m.frames[f].parentJoint]})

@@ -19,7 +19,10 @@ def test_batched_segment_vectors_match_pinocchio(name):
     robot = RobotModel.load(name)
     rng = np.random.default_rng(7)
     qs = rng.uniform(robot.limits.lower, robot.limits.upper, size=(40, robot.dof))
-    qs[:, 0] = qs[0, 0]        # a joint constant over the batch takes the single-placement path
+    m = robot.model
+    chain = {j for _, b in robot.part_frames.values() for j in m.supports[m.frames[b].parentJoint]}
+    held = next(k for k, n in enumerate(robot.joint_names) if m.getJointId(n) in chain)
+    qs[:, held] = qs[0, held]  # a joint on the chain, constant over the batch: the single-placement path
     got = kinematics.segment_vectors(robot, qs, list(robot.part_frames.values()))
     got /= np.linalg.norm(got, axis=2, keepdims=True)
     assert np.allclose(got, pinocchio_directions(robot, qs), atol=1e-12)

@@ -350,3 +350,19 @@ def test_a_servo_silent_at_start_is_tried_max_misses_times_and_nothing_moves(rig
     assert [i.servo_id for i in received] == [1, 2, 2, 2]
     assert not any(i.kind == "sync_write" for i in received)
     assert set(r.virtual.torques().values()) == {False}
+
+
+def test_intermittent_faults_hit_exactly_their_packets_and_a_fault_for_good_outlasts_them(rig):
+    r = rig(ROBOTS["dynamixel2"])
+    spec = r.map.servos[0]
+    r.virtual.inject("no_reply", after_packets=0, lasting=1)       # the very next packet only
+    with pytest.raises(BusError, match="no reply"):
+        r.bus.read_position(spec, 0.05)
+    assert r.bus.read_position(spec, 2.0) == spec.to_ticks(0.0)
+    r.virtual.inject("no_reply", after_packets=0, lasting=2)
+    r.virtual.inject("no_reply", after_packets=0)                   # for good: the intermittent end does not end it
+    for _ in range(4):
+        with pytest.raises(BusError, match="no reply"):
+            r.bus.read_position(spec, 0.05)
+    with pytest.raises(ValueError, match="lasting"):
+        r.virtual.inject("no_reply", lasting=0)

@@ -104,21 +104,23 @@ class Emulator:
         self.baud = baud                # when set, replies wait for their wire time at this baud rate
         self.log: list[Received] = []
         self.bad_checksums = 0
-        self.faults: list[tuple[str, int | None, int]] = []    # (kind, servo id, active from packet count)
-        self.active: set[tuple[str, int | None]] = set()
-        self.ends: dict[tuple[str, int | None], int] = {}       # active fault -> packet count it ends at
+        # scheduled: (kind, servo id, active from packet count, ends at packet count or None for good)
+        self.faults: list[tuple[str, int | None, int, int | None]] = []
+        self.active: dict[tuple[str, int | None], int | None] = {}   # (kind, servo id) -> its end, as above
         self.closed = False
 
     def inject(self, kind: str, servo_id: int | None = None, after_packets: int = 0,
                lasting: int | None = None) -> None:
         """Schedule a fault: it takes effect once `after_packets` more packets have been received, and
-        lasts for `lasting` packets (None: for good) — an intermittent fault, as line noise is."""
+        hits `lasting` packets (None: for good) — an intermittent fault, as line noise is. A fault for good
+        outlasts an intermittent one of the same kind."""
         if kind not in FAULTS:
             raise ValueError(f"unknown fault {kind!r} (one of {', '.join(FAULTS)})")
+        if lasting is not None and lasting < 1:
+            raise ValueError("lasting must be at least one packet")
         start = len(self.log) + after_packets
-        if lasting is not None:
-            self.ends[(kind, servo_id)] = start + lasting
-        self.faults.append((kind, servo_id, start))
+        first_hit = max(start, len(self.log) + 1)     # the packet count of the first packet it affects
+        self.faults.append((kind, servo_id, start, None if lasting is None else first_hit + lasting))
         self._activate_faults()
 
     def received(self, kind: str | None = None) -> list[Instruction]:
@@ -204,13 +206,15 @@ class Emulator:
         count = len(self.log)
         for fault in [f for f in self.faults if f[2] <= count]:
             self.faults.remove(fault)
-            self.active.add((fault[0], fault[1]))
-            if fault[0] == "close":
+            kind, servo_id, _, end = fault
+            key = (kind, servo_id)
+            if key not in self.active or (self.active[key] is not None and (end is None or end > self.active[key])):
+                self.active[key] = end
+            if kind == "close":
                 self.closed = True
                 os.close(self.fd)
-        for fault in [f for f, end in self.ends.items() if end <= count]:
-            self.active.discard(fault)
-            del self.ends[fault]
+        for key in [k for k, end in self.active.items() if end is not None and end <= count]:
+            del self.active[key]
 
     def _handle(self, inst: Instruction, raw: bytes, arrived: float) -> None:
         """Apply one instruction and answer it when the protocol says so."""

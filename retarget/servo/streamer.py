@@ -223,23 +223,23 @@ class Streamer:
         self.rows: np.ndarray | None = None         # the latest run's planned goal rows (ramp + trajectory)
 
     def present(self) -> np.ndarray:
-        """Every servo's present position (rad), or BusError naming the first that does not answer.
-
-        Each servo gets `max_misses` tries, as a poll does while streaming: one lost reply (a busy host,
+        """Every servo's present position (rad) before streaming, or BusError naming the first that does not
+        answer. Each servo gets `max_misses` tries, as a poll does while streaming: one lost reply (a busy host,
         line noise) must not abort a start, a servo that stays silent must.
         """
         return self.map.to_radians([self._read_at_start(s) for s in self.map.servos])
 
     def _read_at_start(self, spec: ServoSpec) -> int:
         """One servo's present position (ticks), tried up to `max_misses` times."""
-        for _ in range(self.max_misses):
+        for attempt in range(1, self.max_misses + 1):
             try:
                 return self.bus.read_position(spec, SETUP_TIMEOUT)
             except PortError:
                 raise
             except BusError as exc:
                 failure = exc
-                log.warning("%s: trying again", exc)
+                if attempt < self.max_misses:
+                    log.warning("%s: trying again", exc)
         raise BusError(f"{failure} ({self.max_misses} tries); nothing was moved") from None
 
     def run(self, traj: Trajectory) -> StreamStats:
