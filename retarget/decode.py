@@ -310,9 +310,8 @@ class Decoder:
                 ) -> Iterator[tuple[np.ndarray, dict | None]]:
         """Collision-free starts for one arm, as (configuration, cells to keep), each made only when the ones before
         it failed: up to `seeds_tried` collision-free samples among `seed_checks` spread over those in the target
-        cells, nearest the cells' centres first (plain, then
-        keeping the cells), then the two samples nearest the targets where nearer than the solution (it stopped in
-        a local minimum). A sample takes the other joints from the first of `bases` (the solution, then the warm
+        cells, nearest the cells' centres first (plain, then keeping the cells), then the two samples nearest the
+        targets where nearer than the solution (it stopped in a local minimum). A sample takes the other joints from the first of `bases` (the solution, then the warm
         start: collision rows may have moved the other arm or the head into the way) where it does not collide.
         Colliding samples are passed over: on g1, pushing one out of collision under the cell rows cost 19 ms a
         time and found no reachable cell pair that a free sample did not."""
