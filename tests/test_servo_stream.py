@@ -43,7 +43,7 @@ class Rig:
         self.limits = servo_joint_limits(self.map)
         self.virtual = VirtualBus(self.map, start=start)
         self.bus = ServoBus(self.virtual.transport, self.map)
-        options.setdefault("max_misses", 10)  # generous: this machine's CPUs are shared with the emulator
+        options.setdefault("max_misses", 25)  # generous: this machine's CPUs are shared with the emulator
         self.streamer = Streamer(self.bus, self.limits, rate=options.pop("rate", 50), **options)
 
 

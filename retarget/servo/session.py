@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 VIRTUAL = "virtual"
-VIRTUAL_MAX_MISSES = 10       # the emulator shares this machine's CPUs: more slack for late replies than a port
+VIRTUAL_MAX_MISSES = 50       # the emulator shares our CPUs: a starved emulator is not a silent servo (0.5 s at 100 Hz)
 DEFAULT_MODEL = {"dynamixel2": "XL-320", "futaba_rs30x": "RS303MR", "feetech_sts": "STS3215"}
 
 
