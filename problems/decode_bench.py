@@ -53,7 +53,7 @@ class Tally:
     same: dict[str, list[bool]] = field(default_factory=dict)
     pair_same: list[bool] = field(default_factory=list)
     pair_reachable: list[bool] = field(default_factory=list)       # clear by the decoder's margin
-    pair_within_margin: list[bool] = field(default_factory=list)        # reachable only closer than the margin
+    pair_within_margin: list[bool] = field(default_factory=list)   # reachable only closer than the margin
     pair_errors: list[float] = field(default_factory=list)
     violations: int = 0
     collisions: int = 0

@@ -208,8 +208,8 @@ class Emulator:
             self.faults.remove(fault)
             kind, servo_id, _, end = fault
             key = (kind, servo_id)
-            if key not in self.active or (self.active[key] is not None and (end is None or end > self.active[key])):
-                self.active[key] = end
+            held = self.active.get(key, 0)     # the later end wins; None (for good) outlasts any
+            self.active[key] = None if end is None or held is None else max(end, held)
             if kind == "close":
                 self.closed = True
                 os.close(self.fd)
