@@ -5,6 +5,7 @@ from pathlib import Path
 
 from retarget.decode import decode, error_table
 from retarget.io import read_capture, write_score
+from retarget.io.trajectory import write_trajectory
 from retarget.observe import encode
 from retarget.plan import plan
 from retarget.render.table import score_table
@@ -23,5 +24,5 @@ robot = RobotModel.load("g1")
 keyposes = decode(score, robot)              # one QP solve per key pose, within the joint limits
 print(error_table(keyposes))
 result = plan(keyposes, robot.limits)        # jerk-limited Ruckig segments timed like the person
-result.trajectory.save(out / "wave.g1.csv")
+write_trajectory(result.trajectory, out / "wave.g1.csv")
 print(f"{len(result.trajectory.times)} samples, {len(result.stretches)} segments stretched by the limits")

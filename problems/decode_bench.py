@@ -22,9 +22,10 @@ import numpy as np
 import pinocchio as pin
 
 from baselines.table_lookup import TableLookup
-from retarget.decode import Decoder, SelfCollision, _targets, pose_report
+from retarget.decode import Decoder, SelfCollision, pose_report
 from retarget.io import read_score
-from retarget.notation import Direction, Level, Symbol, cell_indices
+from retarget.notation import Direction, Level, Symbol, cell_ids, symbol_cell_id
+from retarget.tasks import targets_at
 from retarget.robot import RobotModel, example_robot_data_dir, known_robots
 
 TABLE_ROBOTS = ("gesturebot", "lfo9")     # the robots whose kits decode by table lookup
@@ -32,17 +33,6 @@ LIBRARY = Path(__file__).resolve().parents[2] / "shared" / "data" / "labanotatio
 CELLS = [Symbol(Direction.PLACE, Level.HIGH), Symbol(Direction.PLACE, Level.LOW)] + [
     Symbol(d, lv) for d in Direction if d is not Direction.PLACE for lv in Level]
 ARM_PARTS = ("upper_arm", "forearm")
-
-
-def cell_id(vectors: np.ndarray) -> np.ndarray:
-    """Integer id of the cell of each [N,3] body-frame direction (place high/low distinct)."""
-    sector, level = cell_indices(vectors)
-    return np.where(sector < 0, np.where(level == 0, -1, -2), sector * 3 + level)
-
-
-def symbol_id(sym: Symbol) -> int:
-    """The cell id of a symbol (same numbering as cell_id)."""
-    return int(cell_id(sym.vector()[None, :])[0])
 
 
 @dataclass
@@ -109,7 +99,7 @@ def reachable_pairs(robot: RobotModel, side: str, collider: SelfCollision | None
         rb = d.oMf[robot.body_frame].rotation @ robot.body_axes
         vu = rb.T @ (d.oMf[fu[1]].translation - d.oMf[fu[0]].translation)
         vf = rb.T @ (d.oMf[ff[1]].translation - d.oMf[ff[0]].translation)
-        key = tuple(int(c) for c in cell_id(np.stack([vu, vf])))
+        key = tuple(int(c) for c in cell_ids(np.stack([vu, vf])))
         if key in clear or tries.get(key, 0) >= 30:
             continue
         tries[key] = tries.get(key, 0) + 1
@@ -126,7 +116,8 @@ def library_targets(robot: RobotModel) -> list[list[tuple[dict, dict, float]]]:
     out = []
     for path in sorted(LIBRARY.glob("*.json")):
         score = read_score(path)
-        out.append([_targets(score, robot, t) for t in score.times()])
+        targets = (targets_at(score, robot.parts, t) for t in score.times())
+        out.append([(tg.directions, tg.own, tg.yaw) for tg in targets])
     return out
 
 
@@ -250,7 +241,7 @@ def run(robot: RobotModel, methods: dict, collider: SelfCollision | None, librar
         tally.library_poses, tally.library_seconds = tally.poses, tally.seconds
     for side, pairs in pairs_by_side.items():
         for targets, own, yaw in pairs:
-            key = tuple(symbol_id(own[f"{side}_{p}"]) for p in ARM_PARTS)
+            key = tuple(symbol_cell_id(own[f"{side}_{p}"]) for p in ARM_PARTS)
             for name, method in methods.items():
                 tally = tallies[name]
                 t0 = time.perf_counter()

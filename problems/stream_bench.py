@@ -28,10 +28,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from retarget.pipeline import load_servo_robot  # noqa: E402
 from retarget.plan import Trajectory  # noqa: E402
 from retarget.servo.bus import ServoBus  # noqa: E402
 from retarget.servo.emulator import VirtualBus  # noqa: E402
-from retarget.servo.session import VIRTUAL_MAX_MISSES, cycle_bytes, max_rate, robot_servos  # noqa: E402
+from retarget.servo.session import VIRTUAL_MAX_MISSES, cycle_bytes, max_rate  # noqa: E402
 from retarget.servo.streamer import SPIN, Streamer, StreamStats, _sleep_until  # noqa: E402
 from retarget.servo.transport import BusError  # noqa: E402
 
@@ -92,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     spin = 1.0 if args.busy_wait else SPIN
 
-    servo_map, limits = robot_servos(args.robot)
+    rig = load_servo_robot(args.robot)
+    servo_map, limits = rig.servo_map, rig.limits
     per_cycle = cycle_bytes(servo_map)
     print(f"robot {args.robot}: {len(servo_map.servos)} servos, {servo_map.protocol}, {servo_map.baud} baud; "
           f"CPUs {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}, "

@@ -142,7 +142,7 @@ def _run_synth(args) -> int:
     from pathlib import Path
 
     from .errors import InputError
-    from .io import kinect_csv, read_score
+    from .io import kinect_csv, motion_npz, read_score
     from .synth import synthesize
 
     if not args.noise_mm >= 0:
@@ -154,7 +154,7 @@ def _run_synth(args) -> int:
     motion = synthesize(read_score(args.score), fps=args.fps, noise_mm=args.noise_mm, drop=args.drop,
                         seed=args.seed)
     if Path(args.output).suffix.lower() == ".npz":
-        motion.save(args.output)
+        motion_npz.write(motion, args.output)
     else:
         kinect_csv.write(motion, args.output)
     return 0
@@ -181,7 +181,7 @@ def _cmd_robots(args) -> int:
 def _add_decode(sub) -> None:
     """`retarget decode SCORE --robot NAME -o KEYPOSES.json`."""
     p = sub.add_parser("decode", help="turn a score into key poses of a robot (QP decoder)")
-    p.add_argument("score", help="score file (retarget, LabanEditor or gestureBot JSON)")
+    p.add_argument("score", help="score file (retarget, LabanEditor or gestureBot JSON), or a capture (encoded first)")
     p.add_argument("--robot", required=True, help="robot name (see `retarget robots`) or a robot TOML path")
     p.add_argument("-o", "--output", required=True, help="KEYPOSES.json to write")
     p.add_argument("--solver", default=None, help="qpsolvers backend (default: the fastest installed)")
@@ -191,14 +191,14 @@ def _add_decode(sub) -> None:
 
 def _cmd_decode(args) -> int:
     """Decode a score on a robot and write KEYPOSES.json."""
-    from .decode import decode, error_table
-    from .io import read_score
-    from .robot import RobotModel
-    score = read_score(args.score)
-    robot = RobotModel.load(args.robot)
-    keyposes = decode(score, robot, solver=args.solver, collision=not args.no_collision)
-    keyposes.save(args.output)
-    print(error_table(keyposes))
+    from .decode import error_table
+    from .io.keyposes import write_keyposes
+    from .pipeline import run
+
+    stages = run(args.score, args.robot, upto="keyposes",
+                 decode_options={"solver": args.solver, "collision": not args.no_collision})
+    write_keyposes(stages.keyposes, args.output)
+    print(error_table(stages.keyposes))
     return 0
 
 
@@ -212,7 +212,7 @@ def _add_plan(sub) -> None:
     from .plan import METHODS
 
     p = sub.add_parser("plan", help="plan a trajectory through the key poses (Ruckig; linear/cubic baselines)")
-    p.add_argument("input", help="score file (decoded first) or KEYPOSES.json from `retarget decode`")
+    p.add_argument("input", help="KEYPOSES.json from `retarget decode`, or a score or capture (decoded first)")
     p.add_argument("--robot", help="robot name or TOML (for KEYPOSES.json default: the robot named in it)")
     p.add_argument("--rate", type=RATE_HZ, default=100.0, help="control rate in Hz (default 100)")
     p.add_argument("--method", choices=METHODS, default="ruckig", help="planner (default ruckig)")
@@ -224,60 +224,26 @@ def _add_plan(sub) -> None:
     p.set_defaults(func=_cmd_plan)
 
 
-def _plan_input(path: str, robot_name: str | None):
-    """The robot and key poses of a plan input: KEYPOSES.json as is, a score decoded on the robot."""
-    import json
-    from pathlib import Path
-
-    from .decode import KeyPoses, decode
-    from .errors import InputError
-    from .io import read_score
-    from .robot import RobotModel
-
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError):
-        data = None
-    if isinstance(data, dict) and "keyposes" in data:
-        keyposes = KeyPoses.load(path)
-        robot = RobotModel.load(robot_name or keyposes.robot)
-        if robot.name != keyposes.robot:
-            raise InputError(f"key poses are for robot '{keyposes.robot}', not '{robot.name}'", path=path)
-        return robot, keyposes
-    if robot_name is None:
-        raise InputError("--robot is needed to decode a score", path=path)
-    score = read_score(path)
-    robot = RobotModel.load(robot_name)
-    return robot, decode(score, robot)
-
-
 def _cmd_plan(args) -> int:
     """Decode if needed, plan, write the trajectory, print the stretches."""
     from pathlib import Path
 
-    from .dictionary import MotionDictionary
     from .errors import InputError
-    from .plan import plan, robot_via_decoder
+    from .io.trajectory import SUFFIXES, write_trajectory
+    from .pipeline import run
 
-    if Path(args.output).suffix.lower() not in (".csv", ".npz"):
+    if Path(args.output).suffix.lower() not in SUFFIXES:
         raise InputError("output must end in .csv or .npz", path=args.output)
-    robot, keyposes = _plan_input(args.input, args.robot)
-    if args.dictionary and list(keyposes.joint_names) != list(robot.joint_names):
-        raise InputError(f"--dict needs key poses over {robot.name}'s decoder joints", path=args.input)
-    book = MotionDictionary(args.dictionary, readonly=True) if args.dictionary else None
-    try:
-        result = plan(keyposes, robot.limits, rate_hz=args.rate, method=args.method,
-                      pass_through=args.pass_through, dictionary=book,
-                      decoder=robot_via_decoder(robot) if book is not None else None)
-    finally:
-        if book is not None:
-            book.close()
-    result.trajectory.save(args.output)
+    stages = run(args.input, args.robot, upto="trajectory",
+                 plan_options={"rate_hz": args.rate, "method": args.method, "pass_through": args.pass_through,
+                               "dictionary": args.dictionary})
+    result, keyposes = stages.plan, stages.keyposes
+    write_trajectory(result.trajectory, args.output)
     for segment, wanted, got in result.stretches:
         print(f"segment {segment} ({keyposes.times[segment]:.3f} s -> {keyposes.times[segment + 1]:.3f} s): "
               f"stretched from {wanted:.3f} s to {got:.3f} s by the joint limits")
     traj = result.trajectory
-    guided = f", {len(result.guided)} shaped by the dictionary" if book is not None else ""
+    guided = f", {len(result.guided)} shaped by the dictionary" if args.dictionary else ""
     print(f"{args.output}: {len(traj.times)} samples at {args.rate:g} Hz, {traj.times[-1] - traj.times[0]:.3f} s, "
           f"{len(keyposes.times) - 1} segments ({len(result.stretches)} stretched{guided})")
     return 0
@@ -319,7 +285,8 @@ def _add_stream(sub) -> None:
     from .servo.config import PROTOCOLS
 
     p = sub.add_parser("stream", help="play a trajectory (or a score, decoded and planned) on a servo robot")
-    p.add_argument("input", help="trajectory .csv/.npz from `retarget plan`, or a score file")
+    p.add_argument("input", help="trajectory .csv/.npz from `retarget plan`, or key poses, a score or a capture "
+                                 "(planned first)")
     p.add_argument("--robot", required=True, help="robot name or TOML with a [servo] section")
     p.add_argument("--port", help="serial device (e.g. /dev/ttyUSB0) or 'virtual' (emulated servos)")
     p.add_argument("--protocol", choices=PROTOCOLS, help="check the robot's protocol is this one")
@@ -332,10 +299,14 @@ def _add_stream(sub) -> None:
 def _cmd_stream(args) -> int:
     """Stream with safe start and stop; print the statistics (also after Ctrl-C or a fault)."""
     from .errors import InputError
+    from .pipeline import load_servo_robot, run
     from .servo import session
 
-    servo_map, limits = session.robot_servos(args.robot, args.protocol, args.baud)
-    traj = session.load_trajectory(args.input, args.robot, args.rate)
+    rig = load_servo_robot(args.robot, args.protocol, args.baud)
+    # a bare servo rig has no model: a score is then refused by loading its TOML as one, which says why
+    robot = rig.model if rig.model is not None else rig.source
+    traj = run(args.input, robot, plan_options={"rate_hz": args.rate}).trajectory
+    servo_map, limits = rig.servo_map, rig.limits
     if args.dry_run:
         print(session.dry_run(traj, servo_map, limits, args.rate))
         return 0
@@ -374,18 +345,21 @@ def _add_servos(sub) -> None:
 
 def _cmd_servos_scan(args) -> int:
     """Ping and print a table of the servos that answered."""
-    from .servo import session
+    from .servo import CODECS, session
 
     servo_map = None
     if args.robot:
-        servo_map, _ = session.robot_servos(args.robot, args.protocol, args.baud)
+        from .pipeline import load_servo_robot
+
+        servo_map = load_servo_robot(args.robot, args.protocol, args.baud).servo_map
         ids = session.parse_ids(args.ids) if args.ids else servo_map.ids
         bus_map = servo_map
     else:
         protocol = args.protocol or "dynamixel2"
-        ids = session.parse_ids(args.ids or ("1-127" if protocol == "futaba_rs30x" else "0-252"))
+        codec = CODECS[protocol]
+        ids = session.parse_ids(args.ids or f"{codec.id_range.start}-{codec.id_range.stop - 1}")
         bus_map = session.scan_map(protocol, list(range(1, 7)) if args.port == session.VIRTUAL else ids,
-                                   args.baud or (115200 if protocol == "futaba_rs30x" else 1_000_000))
+                                   args.baud or codec.default_baud)
     with session.open_bus(args.port, bus_map) as (bus, _):
         found = session.scan(bus, ids)
     print(f"{len(found)} of {len(ids)} ids answered on {args.port} ({bus_map.protocol}, {bus_map.baud} baud)")

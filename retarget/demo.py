@@ -40,13 +40,13 @@ def wave_score() -> Score:
 
 def run(out: Path, robots: tuple[str, ...] = DEMO_ROBOTS, stream: bool = True, seed: int = 7) -> int:
     """Run the demo into folder `out`, printing each stage's result; returns an exit status."""
-    from .decode import decode, error_table
-    from .io import kinect_csv, read_capture, write_score
+    from . import pipeline
+    from .decode import error_table
+    from .io import kinect_csv, write_score
     from .io.atomic import atomic_write_text
-    from .observe import encode
-    from .plan import plan
+    from .io.keyposes import write_keyposes
+    from .io.trajectory import write_trajectory
     from .render.score_svg import score_svg
-    from .robot import RobotModel
     from .synth import synthesize
 
     if out.exists() and not out.is_dir():
@@ -56,8 +56,8 @@ def run(out: Path, robots: tuple[str, ...] = DEMO_ROBOTS, stream: bool = True, s
     write_score(truth, out / "performed.score.json")
     capture_path = out / "capture.csv"
     kinect_csv.write(synthesize(truth, noise_mm=10.0, seed=seed), capture_path)
-    capture = read_capture(capture_path)
-    score = encode(capture)
+    observed = pipeline.run(capture_path, upto="score")
+    capture, score = observed.capture, observed.score
     score.meta["name"] = "wave_hello"
     write_score(score, out / "score.json")
     write_score(score, out / "score.labaneditor.json", "labaneditor")
@@ -67,24 +67,23 @@ def run(out: Path, robots: tuple[str, ...] = DEMO_ROBOTS, stream: bool = True, s
     print(score_table(score))
 
     print("\n3. decoded on robots (QP under joint limits; 'same cell' = the robot's pose re-encodes to the target):")
-    trajectories = {}
+    planned = {}
     for name in robots:
-        robot = RobotModel.load(name)
-        keyposes = decode(score, robot)
-        keyposes.save(out / f"{name}.keyposes.json")
-        print(f"{name}:\n{error_table(keyposes)}")
-        result = plan(keyposes, robot.limits)
-        result.trajectory.save(out / f"{name}.trajectory.csv")
-        trajectories[name] = (robot, result)
+        stages = pipeline.run(score, name)
+        write_keyposes(stages.keyposes, out / f"{name}.keyposes.json")
+        print(f"{name}:\n{error_table(stages.keyposes)}")
+        result = stages.plan
+        write_trajectory(result.trajectory, out / f"{name}.trajectory.csv")
+        planned[name] = stages
         late = sum(got - wanted for _, wanted, got in result.stretches)
         print(f"   trajectory: {len(result.trajectory.times)} samples at 100 Hz, "
               f"{len(result.stretches)} segments stretched by the limits (+{late:.2f} s)\n")
 
-    if stream and STREAM_ROBOT in trajectories:
+    if stream and STREAM_ROBOT in planned:
         from .servo import session
 
-        servo_map, limits = session.robot_servos(STREAM_ROBOT)
-        stats = session.stream(trajectories[STREAM_ROBOT][1].trajectory, servo_map, limits, "virtual", 100.0)
+        rig = pipeline.load_servo_robot(planned[STREAM_ROBOT].robot)
+        stats = session.stream(planned[STREAM_ROBOT].trajectory, rig.servo_map, rig.limits, "virtual", 100.0)
         print(f"4. streamed to {STREAM_ROBOT} on the virtual servo bus:")
         print(stats.report())
     print(f"\nwritten to {out}/")

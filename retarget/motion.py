@@ -1,9 +1,11 @@
-"""Motion: the one in-memory form of every capture (Kinect, BVH, synthetic), in the source's own coordinates."""
+"""Motion: the one in-memory form of every capture (Kinect, BVH, synthetic), in the source's own coordinates.
+
+No file format lives here: readers and writers are in retarget.io (the .npz form in io.motion_npz).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -83,23 +85,3 @@ class Motion:
     def joint(self, joint: str) -> np.ndarray:
         """[T, 3] track of one joint."""
         return self.positions[:, self.index(joint), :]
-
-    def save(self, path: str | Path) -> None:
-        """Save as .npz (atomically)."""
-        from .io.atomic import atomic_open
-
-        with atomic_open(path, "wb") as handle:
-            np.savez_compressed(handle, positions=self.positions, times=self.times,
-                                confidence=self.confidence, joints=np.array(self.joints),
-                                up_axis=np.array(self.up_axis), source=np.array(self.source))
-
-    @classmethod
-    def load(cls, path: str | Path) -> "Motion":
-        """Load a Motion saved with `save`."""
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                return cls(positions=data["positions"], times=data["times"],
-                           confidence=data["confidence"], joints=[str(j) for j in data["joints"]],
-                           up_axis=str(data["up_axis"]), source=str(path))
-        except (OSError, KeyError, ValueError) as exc:
-            raise InputError(f"not a retarget motion file ({exc})", path=path) from None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import Enum
+from functools import lru_cache
 
 import numpy as np
 
@@ -74,16 +75,32 @@ class Symbol:
         return f"{self.direction.value}/{self.level.value}"
 
 
+# The bin edges of DESIGN.md, the one place they are written: polar angle from up (degrees) where place high
+# ends, high ends, middle ends and low ends (place low beyond); and the half width of a horizontal sector.
+LEVEL_EDGES_DEG = (22.5, 67.5, 112.5, 157.5)
+SECTOR_HALF_WIDTH_DEG = 22.5
+N_CELLS = 26   # 8 sectors x 3 levels, place high, place low
+
+
 def cell_indices(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Vectorised binning of [N, 3] body-frame directions: (sector 0-7 or -1 for place, level 0 high/1 middle/2 low)."""
     v = np.asarray(vectors, dtype=float)
     norm = np.linalg.norm(v, axis=-1)
     theta = np.degrees(np.arccos(np.clip(v[..., 2] / np.where(norm > 0, norm, 1.0), -1.0, 1.0)))
     phi = np.degrees(np.arctan2(v[..., 1], v[..., 0]))
-    sector = np.round(phi / 45.0).astype(int) % 8
-    level = np.where(theta < 67.5, 0, np.where(theta < 112.5, 1, 2))
-    place = (theta < 22.5) | (theta >= 157.5)
+    sector = np.round(phi / (2 * SECTOR_HALF_WIDTH_DEG)).astype(int) % 8
+    place_high, high, middle, low = LEVEL_EDGES_DEG
+    level = np.where(theta < high, 0, np.where(theta < middle, 1, 2))
+    place = (theta < place_high) | (theta >= low)
     return np.where(place, -1, sector), level
+
+
+def cell_ids(vectors: np.ndarray) -> np.ndarray:
+    """Integer id of each [N, 3] body-frame direction's cell: -1 place high, -2 place low, else 3 * sector + level.
+
+    One integer per cell makes comparing many directions with their target cells a single array comparison."""
+    sector, level = cell_indices(vectors)
+    return np.where(sector < 0, -1 - level // 2, 3 * sector + level)
 
 
 def symbols_from_vectors(vectors: np.ndarray) -> list[Symbol]:
@@ -91,6 +108,44 @@ def symbols_from_vectors(vectors: np.ndarray) -> list[Symbol]:
     sectors, levels = cell_indices(vectors)
     lv = [Level.HIGH, Level.MIDDLE, Level.LOW]
     return [Symbol(Direction.PLACE if s < 0 else _BY_SECTOR[s], lv[l]) for s, l in zip(sectors, levels)]
+
+
+@lru_cache(maxsize=None)
+def symbol_cell_id(symbol: Symbol) -> int:
+    """The cell id (see cell_ids) of a symbol's centre; place middle, which no limb holds, is place low."""
+    return int(cell_ids(symbol.vector()[None, :])[0])
+
+
+def _centres() -> np.ndarray:
+    """[N_CELLS, 3] unit centre direction of every cell, row cell id + 2."""
+    rows = np.zeros((N_CELLS, 3))
+    for d in Direction:
+        for lv in Level:
+            rows[symbol_cell_id(Symbol(d, lv)) + 2] = Symbol(d, lv).vector()
+    return rows
+
+
+def cell_halfspaces(symbol: Symbol, inset_deg: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Body-frame half-spaces n . v >= c whose intersection on the unit sphere is the symbol's cell, inset by
+    `inset_deg` (a point on the inset boundary still bins into the cell).
+
+    A level band polar in [lo, hi] is z . v <= cos lo and z . v >= cos hi (two planes); a sector of azimuth
+    phi +- 22.5 degrees is the wedge between the planes through z at phi - 22.5 and phi + 22.5 (normals pointing
+    inwards); place high / low is one cone cap z . v >= cos 22.5 (resp. -z . v >= cos 22.5)."""
+    e = np.radians(inset_deg)
+    z = np.array([0.0, 0.0, 1.0])
+    place_high, high, middle, low = np.radians(LEVEL_EDGES_DEG)
+    if symbol.direction is Direction.PLACE:
+        cap = np.array([np.cos(place_high - e)])
+        return (z[None, :], cap) if symbol.level is Level.HIGH else (-z[None, :], cap)
+    lo, hi = {Level.HIGH: (place_high, high), Level.MIDDLE: (high, middle), Level.LOW: (middle, low)}[symbol.level]
+    lo, hi = lo + e, hi - e
+    phi = np.radians(AZIMUTH_DEG[symbol.direction])
+    half = np.radians(SECTOR_HALF_WIDTH_DEG)
+    a, b = phi - half + e, phi + half - e
+    normals = np.array([-z, z, [-np.sin(a), np.cos(a), 0.0], [np.sin(b), -np.cos(b), 0.0]])
+    offsets = np.array([-np.cos(lo), np.cos(hi), 0.0, 0.0])
+    return normals, offsets
 
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
@@ -189,3 +244,7 @@ class Score:
     def duration(self) -> float:
         """Time of the last state."""
         return max((e.end for entries in self.parts.values() for e in entries), default=0.0)
+
+
+# [N_CELLS, 3]: the centre of cell id c is CELL_CENTRES[c + 2] (Symbol.vector of its symbol)
+CELL_CENTRES = _centres()

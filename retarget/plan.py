@@ -1,23 +1,23 @@
-"""Trajectories between key poses: Ruckig (jerk-limited), linear and cubic baselines, shaped by observed paths."""
+"""Trajectories between key poses: Ruckig (jerk-limited), linear and cubic baselines, shaped by observed paths.
+
+No file format lives here: trajectory files are retarget.io.trajectory's.
+"""
 
 from __future__ import annotations
 
-import csv
-import io
 import logging
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Callable, Mapping, Protocol, Sequence
+from typing import Callable, Mapping, Protocol
 
 import numpy as np
 import ruckig
 
-from .decode import NEIGHBOUR, Decoder, KeyPoses
+from .decode import Decoder, KeyPoses
 from .errors import InputError, RetargetError
-from .io.atomic import atomic_open, atomic_write_text
-from .io.text import finite_number, read_text
+from .limits import JointLimits
 from .notation import Symbol
-from .robot import JointLimits, RobotModel
+from .robot import RobotModel
+from .tasks import tie_to_neighbours
 
 logger = logging.getLogger(__name__)
 
@@ -45,74 +45,8 @@ class Trajectory:
         self.dq = np.asarray(self.dq, dtype=float)
         self.ddq = np.asarray(self.ddq, dtype=float)
 
-    def to_csv(self) -> str:
-        """CSV text: header `time,<joint>...`, one row per sample, seconds and radians."""
-        out = io.StringIO()
-        writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(["time", *self.joint_names])
-        for t, q in zip(self.times, self.q):
-            writer.writerow([f"{t:.6f}", *(repr(float(v)) for v in q)])  # exact: a sample at a limit stays inside
-        return out.getvalue()
-
-    def save(self, path: str | Path) -> None:
-        """Save as .csv (positions) or .npz (positions, velocities, accelerations), atomically."""
-        path = Path(path)
-        if path.suffix.lower() == ".npz":
-            with atomic_open(path, "wb") as handle:
-                np.savez_compressed(handle, joint_names=np.array(self.joint_names), times=self.times,
-                                    q=self.q, dq=self.dq, ddq=self.ddq)
-        else:
-            atomic_write_text(path, self.to_csv())
-
-    @classmethod
-    def load(cls, path: str | Path) -> "Trajectory":
-        """Load a trajectory CSV or .npz, with errors naming the file and line (CSV) or array (.npz)."""
-        path = Path(path)
-        if not path.is_file():
-            raise InputError("no such file", path=path)
-        if path.suffix.lower() == ".npz":
-            try:
-                with np.load(path, allow_pickle=False) as d:
-                    names, times, q = [str(n) for n in d["joint_names"]], d["times"], d["q"]
-                    dq, ddq = d["dq"], d["ddq"]
-            except (OSError, KeyError, ValueError) as exc:
-                raise InputError(f"not a trajectory file ({exc})", path=path) from None
-            if times.ndim != 1 or q.shape != (len(times), len(names)) or dq.shape != q.shape or ddq.shape != q.shape:
-                raise InputError(f"arrays do not fit {len(names)} joints x {len(times)} samples", path=path, field="q")
-            _check_samples(path, names, times, np.column_stack([q, dq, ddq]), first_line=None)
-            return cls(names, times, q, dq, ddq)
-        lines = read_text(path).splitlines()
-        rows = list(csv.reader(lines))
-        if not rows or not rows[0] or rows[0][0] != "time" or len(rows[0]) < 2:
-            raise InputError("expected a header 'time,<joint>,...'", path=path, line=1)
-        names = rows[0][1:]
-        values = []
-        for number, row in enumerate(rows[1:], start=2):
-            if len(row) != len(names) + 1:
-                raise InputError(f"expected {len(names) + 1} fields, got {len(row)}", path=path, line=number)
-            values.append([finite_number(v, path, number) for v in row])
-        data = np.array(values, dtype=float).reshape(-1, len(names) + 1)
-        _check_samples(path, names, data[:, 0], data[:, 1:], first_line=2)
-        return cls(names, data[:, 0], data[:, 1:])
-
-
-def _check_samples(path: Path, names: list[str], times: np.ndarray, values: np.ndarray,
-                   first_line: int | None) -> None:
-    """Distinct joint names, at least one sample, finite values, increasing times (CSV: naming the line)."""
-    def where(row: int) -> dict:
-        return {"line": first_line + row} if first_line is not None else {"field": f"sample {row}"}
-
-    if len(set(names)) != len(names):
-        duplicate = next(n for n in names if names.count(n) > 1)
-        raise InputError(f"joint '{duplicate}' appears twice", path=path, **({"line": 1} if first_line else {}))
-    if len(times) == 0:
-        raise InputError("no samples", path=path)
-    finite = np.isfinite(times) & np.all(np.isfinite(values), axis=1)
-    if not finite.all():
-        raise InputError("NaN or infinite value", path=path, **where(int(np.argmin(finite))))
-    steps = np.diff(times) <= 0
-    if steps.any():
-        raise InputError("times must increase", path=path, **where(int(np.argmax(steps)) + 1))
+    # Deprecated: trajectory files live in retarget.io.trajectory. These delegate until their callers use
+    # write_trajectory / read_trajectory; then they go, and plan knows no file format.
 
 
 METHODS = ("ruckig", "linear", "cubic")
@@ -176,35 +110,7 @@ class _Pieces:
         return tuple(x.reshape(n, len(times)).T for x in (q, dq, ddq))
 
 
-@dataclass
-class _Limits:
-    """Limits ordered like the key poses' joints."""
-
-    lower: np.ndarray
-    upper: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    jerk: np.ndarray
-
-
-def _ordered_limits(names: Sequence[str], limits: JointLimits) -> _Limits:
-    """The limits of `names`, in that order; a joint without limits or a non-positive limit is an input error."""
-    index = {name: i for i, name in enumerate(limits.names)}
-    missing = [name for name in names if name not in index]
-    if missing:
-        raise InputError(f"no limits for joint(s) {', '.join(missing)}", field="joint_names")
-    order = np.array([index[name] for name in names], dtype=int)
-    out = _Limits(*(np.asarray(getattr(limits, key), float)[order]
-                    for key in ("lower", "upper", "velocity", "acceleration", "jerk")))
-    for key in ("velocity", "acceleration", "jerk"):
-        value = getattr(out, key)
-        if not np.all(np.isfinite(value) & (value > 0)):
-            bad = names[int(np.argmax(~(np.isfinite(value) & (value > 0))))]
-            raise InputError(f"{key} limit of joint {bad} must be positive and finite", field=f"limits.{key}")
-    return out
-
-
-def _checked_keyposes(keyposes: KeyPoses, lim: _Limits) -> np.ndarray:
+def _checked_keyposes(keyposes: KeyPoses, lim: JointLimits) -> np.ndarray:
     """The key poses' q, refused if not finite or outside the position limits (rounding is clamped)."""
     q, times = keyposes.q, keyposes.times
     if len(times) == 0:
@@ -232,7 +138,7 @@ class _Waypoints:
     segment: np.ndarray
 
 
-def _knot_velocities(wp: _Waypoints, lim: _Limits) -> np.ndarray:
+def _knot_velocities(wp: _Waypoints, lim: JointLimits) -> np.ndarray:
     """Pass-through velocities from the neighbouring spans: harmonic mean of equal-signed slopes, else 0."""
     vel = np.zeros_like(wp.q)
     if len(wp.q) < 3:
@@ -251,7 +157,7 @@ def _knot_velocities(wp: _Waypoints, lim: _Limits) -> np.ndarray:
 class _RuckigChain:
     """Point-to-point Ruckig segments (never intermediate_positions, which calls a remote service)."""
 
-    def __init__(self, lim: _Limits) -> None:
+    def __init__(self, lim: JointLimits) -> None:
         n = len(lim.lower)
         self.lim = lim
         self.otg = ruckig.Ruckig(n)
@@ -339,7 +245,7 @@ class _RuckigChain:
         return durations
 
 
-def _polynomial_spans(wp: _Waypoints, lim: _Limits, pieces: _Pieces, t0: float, method: str) -> np.ndarray:
+def _polynomial_spans(wp: _Waypoints, lim: JointLimits, pieces: _Pieces, t0: float, method: str) -> np.ndarray:
     """Linear (velocity-limited) or rest-to-rest cubic (velocity- and acceleration-limited) spans."""
     durations = np.zeros(len(wp.wanted))
     t = t0
@@ -396,7 +302,7 @@ def _via_directions(path: np.ndarray, start: np.ndarray, end: np.ndarray, s: flo
     return v / norm if norm > 1e-6 else None
 
 
-def _waypoints(keyposes: KeyPoses, q: np.ndarray, lim: _Limits, pass_through: bool, dictionary: PathBook | None,
+def _waypoints(keyposes: KeyPoses, q: np.ndarray, lim: JointLimits, pass_through: bool, dictionary: PathBook | None,
                decoder: ViaDecoder | None, vias: int) -> tuple[_Waypoints, list[int]]:
     """Key poses (and, with a dictionary, via poses decoded from the most likely stored paths) to pass through."""
     rows, wanted, stop, segment, guided = [q[0]], [], [True], [], []
@@ -420,7 +326,7 @@ def _waypoints(keyposes: KeyPoses, q: np.ndarray, lim: _Limits, pass_through: bo
     return _Waypoints(np.array(rows), np.array(wanted, float), np.array(stop, bool), np.array(segment, int)), guided
 
 
-def _segment_vias(keyposes: KeyPoses, k: int, q: np.ndarray, lim: _Limits, dictionary: PathBook,
+def _segment_vias(keyposes: KeyPoses, k: int, q: np.ndarray, lim: JointLimits, dictionary: PathBook,
                   decoder: ViaDecoder, fractions: np.ndarray) -> list[np.ndarray] | None:
     """Via poses for segment k through the most likely stored paths of its parts; None if no part has one."""
     before, after = keyposes.parts[k] or {}, keyposes.parts[k + 1] or {}
@@ -466,7 +372,7 @@ def plan(keyposes: KeyPoses, limits: JointLimits, rate_hz: float = 100.0, method
         raise InputError(f"unknown planning method {method!r} (choose from {', '.join(METHODS)})", field="method")
     if not (np.isfinite(rate_hz) and 0 < rate_hz <= MAX_RATE_HZ):
         raise InputError(f"control rate must be in (0, {MAX_RATE_HZ:g}] Hz, got {rate_hz}", field="rate")
-    lim = _ordered_limits(keyposes.joint_names, limits)
+    lim = limits.subset(keyposes.joint_names)
     q = _checked_keyposes(keyposes, lim)
     use_dict = dictionary if method == "ruckig" else None
     wp, guided = _waypoints(keyposes, q, lim, pass_through and method == "ruckig", use_dict, decoder, vias)
@@ -494,21 +400,16 @@ def plan(keyposes: KeyPoses, limits: JointLimits, rate_hz: float = 100.0, method
 
 
 def robot_via_decoder(robot: RobotModel, **options) -> ViaDecoder:
-    """Via poses solved by the robot's own decoder, parts without a target tied to their neighbour as for key poses."""
+    """Via poses solved by the robot's own decoder, parts without a target tied to their neighbour as for key poses;
+    the torso turns as the straight blend of the key poses (the reference) does."""
     decoder = Decoder(robot, **options)
 
     def solve(targets: Mapping[str, np.ndarray], warm: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        full = {part: d for part, d in targets.items() if part in robot.parts}
-        for part in robot.parts:
-            tied = part
-            while tied not in targets and tied in NEIGHBOUR:
-                tied = NEIGHBOUR[tied]
-            if part not in full and tied in targets:
-                full[part] = targets[tied]
+        own = {part: d for part, d in targets.items() if part in robot.parts}
         yaw = None
         if decoder.yaw_index is not None:
             i = decoder.yaw_index
             yaw = decoder.yaw_sign * (reference[i] - robot.rest[i])
-        return decoder.solve(full, warm, yaw).q
+        return decoder.solve(tie_to_neighbours(own, robot.parts), warm, yaw).q
 
     return solve

@@ -7,7 +7,8 @@ Besides the keys of the common schema (urdf, body_frame, forward, left, joints, 
 - `[frames.<name>]` with `parent = "<frame>"` and `xyz = [x, y, z]` (metres, in the parent frame): an extra frame
   for a part's segment where the URDF has none (e.g. a point in front of the face: the head part is the gaze).
 `joints` may be left out: the decoder then moves every one-DOF joint that moves a part relative to the chest.
-Where a [servo] section maps a joint, its position limits are narrowed to the servo's tick range.
+A [servo] section is parsed here, once, into `RobotModel.servo_map`; where it maps a joint, that joint's position
+limits are narrowed to the servo's tick range.
 """
 
 from __future__ import annotations
@@ -15,7 +16,6 @@ from __future__ import annotations
 import importlib.metadata
 import logging
 import os
-from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -24,7 +24,9 @@ import pinocchio as pin
 
 from .errors import InputError, RetargetError
 from .io.text import read_toml
+from .limits import JointLimits, from_tables
 from .notation import SEGMENTS
+from .servo.config import ServoMap, parse_servo_map
 
 log = logging.getLogger(__name__)
 
@@ -32,36 +34,8 @@ log = logging.getLogger(__name__)
 ROBOTS_DIR = next((d for d in (Path(__file__).resolve().parent / "robots", Path(__file__).resolve().parent.parent / "robots")
                    if d.is_dir()), Path(__file__).resolve().parent.parent / "robots")
 ERD_PREFIX = "example-robot-data:"
-# Fallbacks where neither the URDF nor the TOML's [defaults] give a value.
-DEFAULT_VELOCITY = 3.0  # rad/s
-DEFAULT_ACCELERATION = 8.0  # rad/s^2
-DEFAULT_JERK = 80.0  # rad/s^3
 UNBOUNDED = np.pi  # position bound used where the URDF gives none (continuous-like revolute joints)
-LIMIT_KEYS = ("lower", "upper", "velocity", "acceleration", "jerk")
-
-
-@dataclass
-class JointLimits:
-    """Per-joint limits over a robot's movable joints, in that order (rad, rad/s, rad/s^2, rad/s^3)."""
-
-    names: list[str]
-    lower: np.ndarray
-    upper: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    jerk: np.ndarray
-
-    def __post_init__(self) -> None:
-        n = len(self.names)
-        for key in ("lower", "upper", "velocity", "acceleration", "jerk"):
-            value = np.asarray(getattr(self, key), dtype=float)
-            if value.shape != (n,):
-                raise ValueError(f"JointLimits.{key} must have {n} values, got shape {value.shape}")
-            setattr(self, key, value)
-
-    def clamp(self, q: np.ndarray) -> np.ndarray:
-        """q clipped into the position limits."""
-        return np.clip(q, self.lower, self.upper)
+HALF_TICK = 0.5  # a URDF limit within this many ticks of its servo's range is kept (rounding reaches the range)
 
 
 def example_robot_data_dir() -> Path:
@@ -131,12 +105,13 @@ class RobotModel:
                  defaults: dict[str, float] | None = None, limits: dict[str, dict[str, float]] | None = None,
                  frames: dict[str, dict] | None = None, torso_yaw: str | None = None,
                  description: str = "", config: dict | None = None, source: str | Path | None = None,
-                 collision: bool = True) -> None:
+                 servo_map: ServoMap | None = None, collision: bool = True) -> None:
         self.name = name
         self.description = description
         self.urdf = Path(urdf)
         self.source = Path(source) if source is not None else self.urdf
         self.config = dict(config or {})
+        self.servo_map = servo_map
         where = str(self.source)
         base_model, base_geom = _load_urdf(str(self.urdf))
         self.model = base_model.copy()
@@ -169,8 +144,6 @@ class RobotModel:
         self.idx_q = np.array([self.model.idx_qs[self.model.getJointId(j)] for j in self.joint_names], dtype=int)
         self.idx_v = np.array([self.model.idx_vs[self.model.getJointId(j)] for j in self.joint_names], dtype=int)
         self.limits = self._limits(defaults or {}, limits or {}, where)
-        if "servo" in self.config:
-            self._servo_ranges(where)
         self.q_rest_full = self._rest_full(rest or {}, where)
         self.rest = self.q_rest_full[self.idx_q].copy()
 
@@ -188,12 +161,12 @@ class RobotModel:
     @classmethod
     def load(cls, name_or_path: str | Path) -> "RobotModel":
         """A shipped robot by name (robots/<name>.toml) or any robot TOML by path."""
-        return cls._from_toml(robot_toml(name_or_path))
+        path = robot_toml(name_or_path)
+        return cls.from_config(read_toml(path), path)
 
     @classmethod
-    def _from_toml(cls, path: Path) -> "RobotModel":
-        """Parse and validate one robot TOML."""
-        cfg = read_toml(path)
+    def from_config(cls, cfg: dict, path: Path) -> "RobotModel":
+        """A robot from the parsed content of its TOML at `path` (read once by the caller), validated field by field."""
         for key in ("urdf", "body_frame"):
             if key not in cfg:
                 raise InputError("missing key", path=path, field=key)
@@ -215,7 +188,7 @@ class RobotModel:
                    rest=_table(cfg, "rest", path), defaults=_table(cfg, "defaults", path),
                    limits=_table(cfg, "limits", path), frames=_table(cfg, "frames", path),
                    torso_yaw=cfg.get("torso_yaw"), description=str(cfg.get("description", "")),
-                   config=cfg, source=path)
+                   config=cfg, source=path, servo_map=parse_servo_map(cfg, path) if "servo" in cfg else None)
 
     def _add_frames(self, frames: dict[str, dict], where: str) -> None:
         """Extra operational frames ([frames.<name>] parent = frame, xyz = offset in it), e.g. a point above the head."""
@@ -277,58 +250,19 @@ class RobotModel:
         return [self.model.names[j] for j in sorted(set(chosen))]
 
     def _limits(self, defaults: dict, overrides: dict, where: str) -> JointLimits:
-        """URDF position/velocity limits, [defaults] for the rest, [limits.<joint>] overrides."""
-        for key, value in defaults.items():
-            if key not in ("velocity", "acceleration", "jerk") or not _positive(value):
-                raise InputError("expected velocity, acceleration or jerk, a positive number", path=where,
-                                 field=f"defaults.{key}")
+        """URDF position/velocity limits, [defaults] for the rest, [limits.<joint>] overrides, inside the servo ranges."""
         m = self.model
         lower = m.lowerPositionLimit[self.idx_q].copy()
         upper = m.upperPositionLimit[self.idx_q].copy()
         bad = ~np.isfinite(lower) | ~np.isfinite(upper) | (np.abs(lower) > 1e6) | (np.abs(upper) > 1e6) | (lower >= upper)
         lower[bad], upper[bad] = -UNBOUNDED, UNBOUNDED
         velocity = m.velocityLimit[self.idx_v].copy()
-        velocity[~(velocity > 0) | ~np.isfinite(velocity)] = defaults.get("velocity", DEFAULT_VELOCITY)
-        values = {"lower": lower, "upper": upper, "velocity": velocity,
-                  "acceleration": np.full(len(self.joint_names), float(defaults.get("acceleration", DEFAULT_ACCELERATION))),
-                  "jerk": np.full(len(self.joint_names), float(defaults.get("jerk", DEFAULT_JERK)))}
-        for joint, spec in overrides.items():
-            field = f"limits.{joint}"
-            if joint not in self.joint_names:
-                raise InputError(f"joint '{joint}' is not one of the robot's joints", path=where, field=field)
-            if not isinstance(spec, dict):
-                raise InputError("must be a table", path=where, field=field)
-            i = self.joint_names.index(joint)
-            for key, value in spec.items():
-                if key not in LIMIT_KEYS or not isinstance(value, (int, float)) or not np.isfinite(value):
-                    raise InputError(f"expected one of {', '.join(LIMIT_KEYS)} with a number", path=where,
-                                     field=f"{field}.{key}")
-                if key not in ("lower", "upper") and value <= 0:
-                    raise InputError("must be positive", path=where, field=f"{field}.{key}")
-                values[key][i] = float(value)
-        if np.any(values["lower"] > values["upper"]):
-            j = self.joint_names[int(np.argmax(values["lower"] > values["upper"]))]
-            raise InputError("lower limit above upper limit", path=where, field=f"limits.{j}")
-        return JointLimits(list(self.joint_names), **values)
-
-    def _servo_ranges(self, where: str) -> None:
-        """Narrow the position limits to what each joint's servo can be sent ([servo.map] min/max ticks), where
-        that is tighter by more than half a tick."""
-        from .servo.config import (
-            parse_servo_map,  # servo robots only; servo/ itself imports JointLimits
-        )
-        for spec in parse_servo_map(self.config, where).servos:
-            if spec.joint in self.joint_names:
-                i = self.joint_names.index(spec.joint)
-                lo, hi = spec.radian_range()
-                half_tick = 0.5 / spec.model.ticks_per_rad  # closer than that, rounding to a tick reaches the limit
-                if lo > self.limits.lower[i] + half_tick:
-                    self.limits.lower[i] = lo
-                if hi < self.limits.upper[i] - half_tick:
-                    self.limits.upper[i] = hi
-                if self.limits.lower[i] > self.limits.upper[i]:
-                    raise InputError(f"joint {spec.joint}: its limits and servo {spec.id}'s tick range do not overlap",
-                                     path=where, field="servo.map")
+        velocity[~(velocity > 0) | ~np.isfinite(velocity)] = np.nan   # [defaults] or the default applies
+        limits = from_tables(self.joint_names, {"lower": lower, "upper": upper, "velocity": velocity}, defaults,
+                             overrides, where)
+        if self.servo_map is None:
+            return limits
+        return limits.within_servos(self.servo_map.servos, HALF_TICK, where)
 
     def _rest_full(self, rest: dict, where: str) -> np.ndarray:
         """Full Pinocchio q of the rest pose: neutral, [rest] applied, decoder joints clamped into their limits."""
@@ -358,10 +292,9 @@ class RobotModel:
         """The vector over joint_names of a full Pinocchio configuration."""
         return np.asarray(q_full, dtype=float)[self.idx_q].copy()
 
-    def body_rotation(self, q_full: np.ndarray | None = None) -> np.ndarray:
-        """World rotation of the performer's body frame (columns forward, left, up) at q (frames must be updated if None)."""
-        if q_full is not None:
-            pin.framesForwardKinematics(self.model, self.data, q_full)
+    def body_rotation(self, q_full: np.ndarray) -> np.ndarray:
+        """World rotation of the performer's body frame (columns forward, left, up) at the full configuration q."""
+        pin.framesForwardKinematics(self.model, self.data, q_full)
         return self.data.oMf[self.body_frame].rotation @ self.body_axes
 
     def segment_directions(self, q: np.ndarray) -> dict[str, np.ndarray]:
@@ -394,11 +327,6 @@ def _vector(cfg: dict, key: str, path: Path, default) -> tuple[float, float, flo
     return tuple(float(v) for v in value)
 
 
-def _positive(value) -> bool:
-    """A finite positive number."""
-    return isinstance(value, (int, float)) and np.isfinite(value) and value > 0
-
-
 def robot_toml(name_or_path: str | Path) -> Path:
     """The TOML of a shipped robot name (robots/<name>.toml), or the given path to any robot TOML."""
     path = Path(name_or_path)
@@ -428,4 +356,4 @@ def robots_table() -> str:
     return "\n".join(f"{r[0]:<{width[0]}}  {r[1]:>{width[1]}}  {r[2]}" for r in rows)
 
 
-__all__ = ["JointLimits", "RobotModel", "known_robots", "robots_table", "example_robot_data_dir", "resolve_urdf"]
+__all__ = ["RobotModel", "robot_toml", "known_robots", "robots_table", "example_robot_data_dir", "resolve_urdf"]

@@ -13,9 +13,21 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from retarget.cli import main
-from retarget.decode import Decoder, KeyPoses, decode, pose_report
+from retarget.decode import (
+    Configuration,
+    Decoder,
+    FrameHalfSpace,
+    Gaze,
+    SegmentDirections,
+    error_table,
+    decode,
+    pose_report,
+    solve_pose,
+    solve_qp,
+)
 from retarget.errors import RetargetError
 from retarget.io import write_score
+from retarget.io.keyposes import read_keyposes, write_keyposes
 from retarget.notation import Direction, Entry, Level, Score, Symbol, angle_deg
 from retarget.robot import RobotModel, known_robots
 
@@ -39,35 +51,17 @@ def arm_score(state: dict[str, Symbol], times=(1.0,)) -> Score:
     return Score(parts={p: [Entry(0.0, t, s) for t in times] for p, s in state.items()})
 
 
-@pytest.mark.parametrize("name", ["g1", "romeo", "icub"])
-def test_jacobian_matches_finite_differences(name):
-    r = robot(name)
-    dec = Decoder(r, collision=False)
-    rng = np.random.default_rng(3)
-    targets = {p: Symbol(Direction.LEFT_FORWARD, Level.HIGH).vector() for p in r.parts}
-    for _ in range(3):
-        q = rng.uniform(r.limits.lower, r.limits.upper)
-        res, jac = dec._evaluate(q, targets, 0.3)
-        num = np.zeros_like(jac)
-        for i in range(r.dof):
-            e = np.zeros(r.dof)
-            e[i] = 1e-6
-            num[:, i] = (dec._evaluate(q + e, targets, 0.3, False)[0] - dec._evaluate(q - e, targets, 0.3, False)[0]) / 2e-6
-        assert np.abs(jac - num).max() < 1e-6
-
-
 def test_collision_rows_match_distance_changes():
     r = robot("g1")
     col = decoder("g1").collision
     # left forearm across the chest: some pairs are close
     q = decoder("g1").solve({"left_upper_arm": Symbol(Direction.FORWARD, Level.LOW).vector(),
                              "left_forearm": Symbol(Direction.RIGHT, Level.MIDDLE).vector()}, r.rest, 0.0).q
-    G, h, dmin = col.rows(q)
-    assert G is not None and dmin >= 0.0
+    G, h = col.rows(Configuration(r, q))
+    assert G is not None and col.min_distance(r.full_q(q)) >= 0.0
 
     def distances(qq, within):
-        near, results = col._closest(r.full_q(qq), within)
-        return {int(k): res.min_distance for k, res in zip(near, results)}
+        return col.distances(r.full_q(qq), within)
 
     d0 = distances(q, col.activation)
     rows = sorted(k for k, d in d0.items() if d < col.activation)  # the order of rows(q)
@@ -93,7 +87,6 @@ def test_penetration_test_agrees_with_exact_distances():
 
 def test_direct_daqp_steps_match_qpsolvers():
     """The decoder's direct daqp call solves the same bounded QP (with inequality rows) as qpsolvers would."""
-    dec = decoder("g1")
     rng = np.random.default_rng(2)
     n = 6
     A = rng.normal(size=(9, n))
@@ -101,7 +94,7 @@ def test_direct_daqp_steps_match_qpsolvers():
     lb, ub = -0.3 * np.ones(n), 0.4 * np.ones(n)
     G, h = rng.normal(size=(3, n)), np.full(3, 0.05)
     for rows in ((None, None), (G, h)):
-        ours = dec._qp(H, g, *rows, lb, ub)
+        ours = solve_qp(H, g, *rows, lb, ub, "daqp")
         ref = qpsolvers.solve_qp(H, g, *rows, lb=lb, ub=ub, solver="quadprog")
         assert np.allclose(ours, ref, atol=1e-6)
 
@@ -217,14 +210,14 @@ def test_keyposes_json_layout_and_round_trip(tmp_path):
     state = {"right_upper_arm": Symbol(Direction.RIGHT_FORWARD, Level.MIDDLE), "right_forearm": Symbol(Direction.FORWARD, Level.HIGH)}
     kp = decode(arm_score(state, times=(0.5, 1.5)), r, decoder=decoder("baxter"))
     path = tmp_path / "kp.json"
-    kp.save(path)
+    write_keyposes(kp, path)
     data = json.loads(path.read_text())
     assert data["robot"] == "baxter" and data["joint_names"] == r.joint_names
     pose = data["keyposes"][0]
-    assert pose["time"] == 0.5 and len(pose["q"]) == r.dof
+    assert pose["time"] == 0.5 and len(pose["q"]) == r.dof and pose["converged"] is True
     assert set(pose["parts"]["right_forearm"]) == {"target", "achieved", "error_deg"}
-    back = KeyPoses.load(path)
-    assert np.allclose(back.q, kp.q) and back.parts == kp.parts
+    back = read_keyposes(path)
+    assert np.allclose(back.q, kp.q) and back.parts == kp.parts and back.converged == kp.converged
 
 
 def test_pose_report_re_encodes_the_robot_segment():
@@ -241,10 +234,93 @@ def test_cli_decode_writes_keyposes(tmp_path, capsys):
     out = tmp_path / "kp.json"
     assert main(["decode", str(score_path), "--robot", "talos", "-o", str(out)]) == 0
     assert "left_forearm" in capsys.readouterr().out
-    kp = KeyPoses.load(out)
+    kp = read_keyposes(out)
     assert kp.robot == "talos" and kp.parts[0]["left_forearm"]["achieved"] == ["left", "high"]
 
 
 def test_unknown_solver_is_a_clear_error():
     with pytest.raises(RetargetError, match="not installed"):
         Decoder(robot("so100"), solver="no_such_solver")
+
+
+def test_solve_pose_reaches_a_direction_and_says_it_converged():
+    """The public API alone: one term, the robot's limits, from rest."""
+    r = robot("talos")
+    target = Symbol(Direction.LEFT_FORWARD, Level.HIGH).vector()
+    sol = solve_pose(r, [SegmentDirections(r, {"left_upper_arm": target})], q0=r.rest)
+    assert sol.converged and 0 < sol.iterations < 100
+    assert np.isclose(sol.cost, sol.residual @ sol.residual)
+    assert angle_deg(r.segment_directions(sol.q)["left_upper_arm"], target) < 1.0
+    assert np.all(sol.q >= r.limits.lower) and np.all(sol.q <= r.limits.upper)
+
+
+def test_a_key_pose_that_did_not_converge_is_reported(tmp_path):
+    """Stopped after one step, the key poses say so: in KEYPOSES.json and in the error table."""
+    r = robot("talos")
+    state = {"left_upper_arm": Symbol(Direction.LEFT_FORWARD, Level.HIGH), "left_forearm": Symbol(Direction.FORWARD, Level.HIGH)}
+    kp = decode(arm_score(state), r, max_iter=1, collision=False, seed_samples=200)
+    assert kp.converged == [False]
+    assert "not converged: 1 of 1 key poses (at 1.00 s)" in error_table(kp)
+    write_keyposes(kp, tmp_path / "kp.json")
+    assert json.loads((tmp_path / "kp.json").read_text())["keyposes"][0]["converged"] is False
+    assert "not converged" not in error_table(decode(arm_score(state), r, decoder=decoder("talos")))
+
+
+def test_gaze_term_turns_the_head_to_look_at_a_point():
+    """talos's head (its part is the gaze) looks at a point to the left when a strong Gaze term asks."""
+    r = robot("talos")
+    score = arm_score({"left_upper_arm": Symbol(Direction.PLACE, Level.LOW)})
+    plain = decode(score, r, decoder=decoder("talos"))
+    eye = Configuration(r, plain.q[0]).position(r.part_frames["head"][0])
+    point = eye + np.array([1.0, 0.6, 0.05])   # talos's head pitches up by at most 15 degrees
+    looking = decode(score, r, decoder=decoder("talos"), extra_terms=[Gaze(r, point, weight=10.0)])
+    gaze = r.segment_directions(looking.q[0])["head"]
+    body = Configuration(r, looking.q[0]).body_rotation
+    assert angle_deg(gaze, body.T @ (point - eye)) < 3.0
+    assert angle_deg(r.segment_directions(plain.q[0])["head"], body.T @ (point - eye)) > 20.0
+    assert looking.parts[0]["left_upper_arm"]["achieved"] == ["place", "low"]   # the arm still does the score
+
+
+def test_frame_half_space_keeps_the_hand_in_front_of_the_chest():
+    """g1's left forearm across the chest brings the hand close to it; a half-space keeps it 20 cm in front."""
+    r = robot("g1")
+    state = {"left_upper_arm": Symbol(Direction.FORWARD, Level.LOW), "left_forearm": Symbol(Direction.RIGHT, Level.MIDDLE)}
+    plane = FrameHalfSpace(r, "left_rubber_hand", (1.0, 0.0, 0.0), 0.20, relative_to="torso_link")
+    plain = decode(arm_score(state), r, decoder=decoder("g1"))
+    kept = decode(arm_score(state), r, decoder=decoder("g1"), extra_constraints=[plane])
+    assert plane.value(Configuration(r, plain.q[0])) < 0.0   # without it the hand is closer than 20 cm
+    assert plane.value(Configuration(r, kept.q[0])) >= -1e-6
+    assert np.all(kept.q >= r.limits.lower) and np.all(kept.q <= r.limits.upper)
+
+
+def test_extra_terms_and_constraints_name_what_is_wrong():
+    r = robot("g1")
+    with pytest.raises(RetargetError, match="has no head part"):
+        Gaze(r, np.zeros(3))
+    with pytest.raises(RetargetError, match="frame 'no_such_link' is not in g1"):
+        FrameHalfSpace(r, "no_such_link", (1, 0, 0), 0.1)
+    with pytest.raises(RetargetError, match="has no part head"):
+        SegmentDirections(r, {"head": np.array([1.0, 0.0, 0.0])})
+
+
+def test_a_users_own_term_enters_the_decode():
+    """The docs' example: a Term subclass pulling g1's left elbow out to y = 0.3 m moves it there (nearly)."""
+    from retarget.decode import Term
+
+    class ElbowOut(Term):
+        def __init__(self, robot, weight):
+            self.frame, self.weight = robot.part_frames["left_forearm"][0], weight
+
+        def residual(self, config):
+            return config.position(self.frame)[1:2] - 0.3
+
+        def jacobian(self, config):
+            return config.frame_jacobian(self.frame)[1:2, :]
+
+    r = robot("g1")
+    score = arm_score({"right_upper_arm": Symbol(Direction.PLACE, Level.LOW)})
+    plain = decode(score, r, decoder=decoder("g1"))
+    out = decode(score, r, decoder=decoder("g1"), extra_terms=[ElbowOut(r, weight=10.0)])
+    elbow = r.part_frames["left_forearm"][0]
+    y0, y1 = (Configuration(r, kp.q[0]).position(elbow)[1] for kp in (plain, out))
+    assert y0 < 0.2 and abs(y1 - 0.3) < 0.02

@@ -13,7 +13,7 @@ from retarget.dictionary import MotionDictionary, learn, mean_angle_deg, observe
 from retarget.errors import InputError
 from retarget.notation import Entry, Score, Symbol
 from retarget.plan import plan
-from retarget.robot import JointLimits
+from retarget.limits import JointLimits
 from test_plan import RUCKIG_PRECISION, assert_within_limits
 
 FWD = Symbol("forward", "middle")

@@ -11,8 +11,9 @@ from hypothesis import strategies as st
 
 from retarget.decode import KeyPoses
 from retarget.errors import InputError
+from retarget.io.trajectory import read_trajectory, write_trajectory
+from retarget.limits import JointLimits
 from retarget.plan import Trajectory, plan
-from retarget.robot import JointLimits
 
 EPS = np.finfo(float).eps
 RUCKIG_PRECISION = 1e-8   # rad: Ruckig meets a target position to this (its p_precision)
@@ -250,8 +251,8 @@ def test_trajectory_file_round_trip(tmp_path, suffix):
     limits = make_limits(names, -2.0, 2.0, 3.0, 8.0, 80.0)
     traj = plan(KeyPoses("test", names, [0.0, 0.7, 1.5], [[0.0, 0.1], [1.0, -1.0], [0.2, 0.3]]), limits).trajectory
     path = tmp_path / f"traj{suffix}"
-    traj.save(path)
-    back = Trajectory.load(path)
+    write_trajectory(traj, path)
+    back = read_trajectory(path)
     assert back.joint_names == names
     assert np.allclose(back.times, traj.times, atol=1e-6)
     assert np.allclose(back.q, traj.q, atol=1e-8)
@@ -264,17 +265,17 @@ def test_trajectory_file_round_trip(tmp_path, suffix):
 def test_trajectory_files_with_nan_bad_shapes_or_repeated_joints_are_refused(tmp_path):
     good = Trajectory(["a", "b"], [0.0, 0.1, 0.2], np.zeros((3, 2)))
     nan = Trajectory(["a", "b"], [0.0, 0.1, 0.2], np.array([[0, 0], [np.nan, 0], [0, 0]]))
-    nan.save(tmp_path / "nan.npz")
+    write_trajectory(nan, tmp_path / "nan.npz")
     with pytest.raises(InputError, match="NaN") as err:
-        Trajectory.load(tmp_path / "nan.npz")
+        read_trajectory(tmp_path / "nan.npz")
     assert err.value.field.startswith("sample")   # names the first sample (its velocity is NaN too)
     np.savez(tmp_path / "shape.npz", joint_names=np.array(["a", "b"]), times=good.times, q=np.zeros((3, 3)),
              dq=np.zeros((3, 3)), ddq=np.zeros((3, 3)))
     with pytest.raises(InputError, match="do not fit"):
-        Trajectory.load(tmp_path / "shape.npz")
+        read_trajectory(tmp_path / "shape.npz")
     (tmp_path / "twice.csv").write_text("time,a,a\n0,0,0\n0.1,0,0\n")
     with pytest.raises(InputError, match="appears twice"):
-        Trajectory.load(tmp_path / "twice.csv")
+        read_trajectory(tmp_path / "twice.csv")
     (tmp_path / "latin1.csv").write_bytes(b"time,\xe9\n0,0\n")
     with pytest.raises(InputError, match="cannot read"):
-        Trajectory.load(tmp_path / "latin1.csv")
+        read_trajectory(tmp_path / "latin1.csv")

@@ -10,7 +10,8 @@ import pytest
 from retarget.cli import main
 from retarget.decode import KeyPoses
 from retarget.dictionary import MotionDictionary
-from retarget.plan import Trajectory
+from retarget.io.keyposes import keyposes_json, write_keyposes
+from retarget.io.trajectory import read_trajectory
 from retarget.robot import RobotModel
 
 
@@ -37,17 +38,17 @@ def one_line_error(capsys, argv, *needles) -> None:
 
 def test_plan_keyposes_to_csv_and_npz(tmp_path, capsys, g1):
     keyposes = g1_keyposes(g1)
-    keyposes.save(tmp_path / "kp.json")
+    write_keyposes(keyposes, tmp_path / "kp.json")
     out = tmp_path / "traj.csv"
     assert main(["plan", str(tmp_path / "kp.json"), "-o", str(out), "--rate", "50"]) == 0
     assert "samples at 50 Hz" in capsys.readouterr().out
-    traj = Trajectory.load(out)
+    traj = read_trajectory(out)
     assert traj.joint_names == list(g1.joint_names)
     assert np.allclose(np.diff(traj.times), 0.02, atol=1e-6)
     assert np.allclose(traj.q[0], keyposes.q[0], atol=1e-8) and np.allclose(traj.q[-1], keyposes.q[-1], atol=1e-8)
     npz = tmp_path / "traj.npz"
     assert main(["plan", str(tmp_path / "kp.json"), "--robot", "g1", "--method", "cubic", "-o", str(npz)]) == 0
-    assert Trajectory.load(npz).q.shape[1] == g1.dof
+    assert read_trajectory(npz).q.shape[1] == g1.dof
 
 
 def test_plan_score_prints_stretches(tmp_path, capsys, shared_data):
@@ -74,13 +75,13 @@ def test_learn_then_plan_with_dictionary(tmp_path, capsys, shared_data):
 
 def test_bad_inputs_give_one_line_errors(tmp_path, capsys, g1):
     keyposes = g1_keyposes(g1)
-    data = json.loads(keyposes.to_json())
+    data = json.loads(keyposes_json(keyposes))
     data["keyposes"][1]["q"][3] = float("nan")
     bad = tmp_path / "nan.json"
     bad.write_text(json.dumps(data))
     one_line_error(capsys, ["plan", str(bad), "-o", str(tmp_path / "t.csv")], "nan.json")
     good = tmp_path / "kp.json"
-    keyposes.save(good)
+    write_keyposes(keyposes, good)
     one_line_error(capsys, ["plan", str(good), "--robot", "no_such_robot", "-o", str(tmp_path / "t.csv")],
                    "no_such_robot")
     one_line_error(capsys, ["plan", str(good), "--robot", "so100", "-o", str(tmp_path / "t.csv")], "g1", "so100")

@@ -57,12 +57,24 @@ def test_body_frame_axes_and_collision_geometry():
     assert up[2] > 0.95
 
 
-def test_so100_servo_section_is_kept_for_the_streamer():
+def test_so100_servo_map_is_parsed_once_onto_the_model():
     so100 = RobotModel.load("so100")
-    servo = so100.config["servo"]
-    assert servo["protocol"] == "feetech_sts" and servo["model"] == "STS3215"
-    assert [m["id"] for m in servo["map"]] == [1, 2, 3, 4, 5]
-    assert [m["joint"] for m in servo["map"]] == so100.joint_names
+    servo_map = so100.servo_map
+    assert servo_map.protocol == "feetech_sts" and servo_map.servos[0].model.name == "STS3215"
+    assert servo_map.ids == [1, 2, 3, 4, 5]
+    assert servo_map.joints == so100.joint_names
+    assert RobotModel.load("g1").servo_map is None
+
+
+def test_body_rotation_is_of_the_given_configuration_only():
+    g1 = RobotModel.load("g1")
+    at_rest = g1.body_rotation(g1.q_rest_full)
+    turned = g1.rest.copy()
+    turned[g1.joint_names.index("waist_yaw_joint")] = 0.5
+    g1.segment_directions(turned)                  # leaves the turned pose's kinematics in the shared data
+    assert np.allclose(g1.body_rotation(g1.q_rest_full), at_rest)
+    forward = g1.body_rotation(g1.full_q(turned))[:, 0]
+    assert np.isclose(np.arctan2(forward[1], forward[0]) - np.arctan2(at_rest[1, 0], at_rest[0, 0]), 0.5)
 
 
 def test_example_robot_data_is_found():

@@ -7,10 +7,23 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from retarget.servo import codec_for
-from retarget.servo.codec import ChecksumError, Instruction, Reply, ping, read, sync_write, write
-from retarget.servo.config import MODELS
-from retarget.servo.dynamixel import crc16, stuff, unstuff
+from retarget.servo import CODECS, codec_for
+from retarget.servo.bus import ServoBus
+from retarget.servo.codec import (
+    ChecksumError,
+    CorruptReply,
+    Instruction,
+    InstructionKind,
+    Reply,
+    ping,
+    read,
+    sync_write,
+    write,
+)
+from retarget.servo.config import MODELS, parse_servo_map
+from retarget.servo.dynamixel import INST_STATUS, crc16, stuff, unstuff
+from retarget.servo.dynamixel import packet as dynamixel_packet
+from retarget.servo.emulator import EmulatedServo
 from retarget.servo.futaba import checksum as futaba_checksum
 
 PROTOCOLS = ["dynamixel2", "futaba_rs30x", "feetech_sts"]
@@ -100,10 +113,10 @@ def test_reply_round_trip_and_corruption(protocol):
     def check(inst: Instruction, data: bytes, error: int):
         if not codec.expects_reply(inst):
             return
-        if inst.kind == "ping":
+        if inst.kind is InstructionKind.PING:
             data = data[:codec.ping_data_length].ljust(codec.ping_data_length, b"\0")
             error = min(error, 1) if protocol == "futaba_rs30x" else error
-        elif inst.kind == "read":
+        elif inst.kind is InstructionKind.READ:
             data = (data * inst.length)[:inst.length].ljust(inst.length, b"\0")
         else:
             data = b""
@@ -271,3 +284,80 @@ def test_futaba_memory_map_flag_reads_a_fixed_block():
     codec = codec_for("futaba_rs30x")
     inst, used = codec.decode(packet(HEADER, 1, 0x09, 0x00, 0x00, 0x00))   # "return No. 42-59"
     assert inst == read(1, 42, 18) and used == 8
+
+
+# --- protocol facts on the codecs --------------------------------------------------------------------
+
+# (first id, last id, factory baud) from the vendors: ROBOTIS e-Manual (XL-320: ID 0 ~ 252, 1 Mbps),
+# the RS303MR manual (No.4 Servo ID 1 ~ 127, No.6 Baud Rate 07H = 115 200 bps), feetech-servo-sdk
+# (MAX_ID 0xFC) and Feetech's STS memory table (1 Mbps).
+VENDOR_FACTS = {"dynamixel2": (0, 252, 1_000_000), "futaba_rs30x": (1, 127, 115_200),
+                "feetech_sts": (0, 252, 1_000_000)}
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_codecs_carry_their_protocol_facts(protocol):
+    codec = CODECS[protocol]
+    assert (codec.id_range[0], codec.id_range[-1], codec.default_baud) == VENDOR_FACTS[protocol]
+    assert codec.broadcast_id not in codec.id_range
+    assert MODELS[codec.default_model].protocol == protocol
+
+
+def _bus(protocol: str, model: str) -> ServoBus:
+    """A transport-less bus over a two-servo map (it only builds instructions)."""
+    servo = {"protocol": protocol, "model": model, "map": [{"id": 1, "joint": "a"}, {"id": 2, "joint": "b"}]}
+    return ServoBus(None, parse_servo_map({"servo": servo}))
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_goal_payload_is_the_codecs_layout(protocol):
+    """Futaba's goal carries the goal time (10 ms units) after the position; the others the position alone."""
+    model = MODELS[CODECS[protocol].default_model]
+    inst = _bus(protocol, model.name).goal_instruction([100, 300], period=0.02)
+    time = b"\x02\x00" if protocol == "futaba_rs30x" else b""
+    assert inst.kind is InstructionKind.SYNC_WRITE and inst.address == model.goal_position.address
+    assert dict(inst.items) == {1: model.pack(100) + time, 2: model.pack(300) + time}
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_a_read_answered_with_another_length_is_a_corrupt_reply(protocol):
+    """A frame can pass its checksum and still not answer the read: a type says so, not a message."""
+    codec = codec_for(protocol)
+    inst = read(1, 56, 2)
+    with pytest.raises(CorruptReply):
+        codec.decode_reply(codec.encode_reply(inst, Reply(1, 0, b"\x01")), inst)
+    other = Reply(2, 0, b"\x01")   # another servo's packet is not this answer: left for the bus to skip
+    assert codec.decode_reply(codec.encode_reply(inst, other), inst)[0] == other
+    assert issubclass(ChecksumError, CorruptReply)
+
+
+def test_dynamixel_status_without_its_error_byte_is_a_corrupt_reply():
+    with pytest.raises(CorruptReply):
+        codec_for("dynamixel2").decode_reply(dynamixel_packet(1, INST_STATUS), ping(1))
+
+
+# --- Feetech STS position encoding: sign-magnitude with bit 15, as feetech-servo-sdk and lerobot have it
+
+def test_sts_positions_in_the_servo_range_decode_as_feetech_sdk_does():
+    """sms_sts.ReadPos is SCS_TOHOST(raw, 15): for 0..4095 bit 15 is clear, so the value is the raw one."""
+    import scservo_sdk as scs
+    model = MODELS["STS3215"]
+    for raw in range(model.tick_min, model.tick_max + 1):
+        assert model.unpack(raw.to_bytes(2, "little")) == scs.SCS_TOHOST(raw, 15) == raw
+        assert model.pack(raw) == scs.SCS_TOSCS(raw, 15).to_bytes(2, "little")
+
+
+def test_sts_position_bit_15_is_a_sign_bit_as_in_feetech_sdk():
+    """A homing offset (or Phase bit 4) makes Present_Position negative: the servo sends 0x8000 | magnitude
+    (feetech-servo-sdk sms_sts.ReadPos / WritePosEx; lerobot's STS_SMS_SERIES_ENCODINGS_TABLE)."""
+    import scservo_sdk as scs
+    model, codec = MODELS["STS3215"], codec_for("feetech_sts")
+    for value in (-1, -300, -2047, -4095):
+        raw = scs.SCS_TOSCS(value, 15)
+        assert model.pack(value) == raw.to_bytes(2, "little")
+        assert model.unpack(raw.to_bytes(2, "little")) == scs.SCS_TOHOST(raw, 15) == value
+    inst = read(1, model.present_position.address, model.present_position.size)
+    reply, _ = codec.decode_reply(codec.encode_reply(inst, Reply(1, 0, b"\x2c\x81")), inst)  # 0x812C
+    assert model.unpack(reply.data) == -300
+    servo = EmulatedServo(1, model, -300.0)        # the emulator stores and serves it the same way
+    assert model.unpack(servo.read(inst.address, inst.length, servo.updated)) == -300

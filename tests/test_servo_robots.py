@@ -16,7 +16,6 @@ from retarget.decode import decode
 from retarget.errors import RetargetError
 from retarget.notation import Direction, Entry, Level, Score, Symbol, angle_deg
 from retarget.robot import RobotModel
-from retarget.servo.config import load_servo_map
 
 REPO = Path(__file__).resolve().parents[1]
 URDFS = {"gesturebot": REPO / "robots/gesturebot/gesturebot.urdf", "lfo9": REPO / "robots/lfo9/lfo9.urdf"}
@@ -106,7 +105,7 @@ def test_known_poses_decode_to_their_cells(robot, pose):
 
 
 def test_servo_maps_cover_every_joint_with_the_kits_ids_inside_the_limits(robot):
-    servo_map = load_servo_map(robot.name)
+    servo_map = robot.servo_map
     m = robot.model
     movable = [m.names[j] for j in range(1, m.njoints) if m.nqs[j] == 1]
     assert sorted(servo_map.joints) == sorted(movable)
@@ -121,7 +120,7 @@ def test_servo_maps_cover_every_joint_with_the_kits_ids_inside_the_limits(robot)
 
 
 def test_servo_bus_settings():
-    gb, lfo = load_servo_map("gesturebot"), load_servo_map("lfo9")
+    gb, lfo = RobotModel.load("gesturebot").servo_map, RobotModel.load("lfo9").servo_map
     assert (gb.protocol, gb.baud, gb.servos[0].model.name) == ("dynamixel2", 1_000_000, "XL-320")
     assert (lfo.protocol, lfo.baud, lfo.servos[0].model.name) == ("futaba_rs30x", 115_200, "RS303MR")
     # XL-320: tick 512 is the centre and 1023 ticks span 300 degrees.
@@ -199,3 +198,18 @@ def test_table_lookup_keeps_the_last_shoulder_pitch_where_the_arm_points_straigh
     # value, which its right arm (hanging, 175 deg) wrote last because both arms share that memory: -5.
     assert pitch == pytest.approx([-90.0, -5.0])
     assert kp.parts[1]["left_upper_arm"]["achieved"] == ["left", "middle"]
+
+
+def test_servo_map_defaults_and_id_ranges_are_the_codecs():
+    from retarget.errors import InputError
+    from retarget.servo import CODECS
+    from retarget.servo.config import parse_servo_map
+
+    for protocol, model in (("futaba_rs30x", "RS303MR"), ("dynamixel2", "XL-320")):
+        codec = CODECS[protocol]
+        servo = {"protocol": protocol, "model": model, "map": [{"id": codec.id_range.start, "joint": "a"}]}
+        assert parse_servo_map({"servo": servo}).baud == codec.default_baud   # no baud given
+        servo["map"][0]["id"] = codec.id_range.stop
+        with pytest.raises(InputError, match=f"servo id {codec.id_range.stop} out of range"):
+            parse_servo_map({"servo": servo})
+    assert CODECS["futaba_rs30x"].default_baud == 115_200 and 0 not in CODECS["futaba_rs30x"].id_range

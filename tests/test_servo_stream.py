@@ -15,12 +15,14 @@ import pytest
 
 from retarget.cli import main
 from retarget.errors import InputError
+from retarget.io.trajectory import write_trajectory
 from retarget.plan import Trajectory
 from retarget.servo.bus import ServoBus
+from retarget.servo.codec import InstructionKind
 from retarget.servo.config import MODELS, load_servo_map, parse_servo_map, servo_joint_limits
 from retarget.servo.emulator import VirtualBus
 from retarget.servo.streamer import Streamer, commands, ramp
-from retarget.servo.transport import BusError
+from retarget.servo.transport import BusError, NoReply
 
 DATA = Path(__file__).parent / "data"
 ROBOTS = {"dynamixel2": DATA / "servo_arm3.toml", "futaba_rs30x": DATA / "servo_arm3_futaba.toml",
@@ -81,7 +83,7 @@ def test_out_of_range_trajectory_never_reaches_the_bus(rig):
     lo = np.minimum(r.map.to_ticks(r.limits.lower), r.map.to_ticks(r.limits.upper))
     hi = np.maximum(r.map.to_ticks(r.limits.lower), r.map.to_ticks(r.limits.upper))
     goal_reg = MODELS["XL-320"].goal_position.address
-    sent = [dict(i.items) for i in r.virtual.received("sync_write") if i.address == goal_reg]
+    sent = [dict(i.items) for i in r.virtual.received(InstructionKind.SYNC_WRITE) if i.address == goal_reg]
     assert len(sent) > len(traj.times)
     for packet in sent:
         for k, (sid, spec) in enumerate(zip(r.map.ids, r.map.servos)):
@@ -100,8 +102,8 @@ def test_safe_start_reads_positions_and_ramps_within_limits(rig):
     assert stats.ramp_samples > 0
     received = r.virtual.received()
     first_reads = [i.servo_id for i in received[:3]]
-    assert first_reads == m.ids and all(i.kind == "read" for i in received[:3])
-    goals = [i for i in received if i.kind == "sync_write" and i.address == 30]
+    assert first_reads == m.ids and all(i.kind is InstructionKind.READ for i in received[:3])
+    goals = [i for i in received if i.kind is InstructionKind.SYNC_WRITE and i.address == 30]
     assert {sid: MODELS["XL-320"].unpack(d) for sid, d in goals[0].items} == start   # goal = where it is
     assert received.index(goals[0]) < next(k for k, i in enumerate(received) if i.address == 24)  # then torque
     sent = [[MODELS["XL-320"].unpack(d) for _, d in g.items] for g in goals[1:]]
@@ -162,8 +164,8 @@ def test_fault_ends_in_error_and_safe_stop(rig, fault, servo, protocol):
     assert f"servo {servo or ''}".strip() in message
     received = r.virtual.received()
     last, before = received[-1], received[-2]
-    assert before.kind == "read"                # the failed poll is followed at once by the stop
-    assert last.kind == "sync_write"
+    assert before.kind is InstructionKind.READ                # the failed poll is followed at once by the stop
+    assert last.kind is InstructionKind.SYNC_WRITE
     if r.map.stop_policy == "torque_off":
         assert last.address == r.map.servos[0].model.torque_enable.address
         assert set(r.virtual.torques().values()) == {False} or fault == "vanish"
@@ -222,7 +224,7 @@ def test_ticks_radians_round_trip_and_clamping():
 def test_absent_port_is_one_line_error(tmp_path, capsys):
     traj = wave(["shoulder", "elbow", "wrist"])
     path = tmp_path / "t.csv"
-    traj.save(path)
+    write_trajectory(traj, path)
     status = main(["stream", str(path), "--robot", str(ROBOTS["dynamixel2"]), "--port", "/dev/ttyNOPE0"])
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1
@@ -231,7 +233,7 @@ def test_absent_port_is_one_line_error(tmp_path, capsys):
 
 def test_cli_stream_virtual_dry_run_and_scan(tmp_path, capsys):
     path = tmp_path / "t.csv"
-    wave(["shoulder", "elbow", "wrist"]).save(path)
+    write_trajectory(wave(["shoulder", "elbow", "wrist"]), path)
     robot = str(ROBOTS["feetech_sts"])
     assert main(["stream", str(path), "--robot", robot, "--dry-run"]) == 0
     out = capsys.readouterr().out
@@ -247,7 +249,7 @@ def test_cli_stream_virtual_dry_run_and_scan(tmp_path, capsys):
 
 def test_sigint_stops_safely(tmp_path):
     path = tmp_path / "long.csv"
-    wave(["shoulder", "elbow", "wrist"], seconds=30.0, rate=10).save(path)
+    write_trajectory(wave(["shoulder", "elbow", "wrist"], seconds=30.0, rate=10), path)
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen([sys.executable, "-m", "retarget", "-v", "stream", str(path), "--robot",
                              str(ROBOTS["futaba_rs30x"]), "--port", "virtual", "--rate", "50"],
@@ -269,9 +271,10 @@ def test_sigint_stops_safely(tmp_path):
 @pytest.mark.parametrize("robot,protocol,count", [("gesturebot", "dynamixel2", 12), ("lfo9", "futaba_rs30x", 9),
                                                   ("so100", "feetech_sts", 5)])
 def test_shipped_servo_robots_load_with_their_joint_limits(robot, protocol, count):
+    from retarget.pipeline import load_servo_robot
     from retarget.robot import RobotModel
-    from retarget.servo.session import robot_servos
-    servo_map, limits = robot_servos(robot)
+    rig = load_servo_robot(robot)
+    servo_map, limits = rig.servo_map, rig.limits
     assert servo_map.protocol == protocol and len(servo_map.servos) == count
     model = RobotModel.load(robot)
     for j, name in enumerate(limits.names):
@@ -314,7 +317,7 @@ def test_a_servo_found_outside_its_range_is_refused_before_torque_comes_on(rig):
     r = rig(ROBOTS["dynamixel2"], start={1: 1000})            # servo 1's map range is 200..824
     with pytest.raises(BusError, match="servo 1 .*outside its limits"):
         r.streamer.run(wave(r.map.joints))
-    assert not any(i.kind == "sync_write" for i in r.virtual.received())   # no goal and no torque sent
+    assert not any(i.kind is InstructionKind.SYNC_WRITE for i in r.virtual.received())   # no goal and no torque sent
     assert set(r.virtual.torques().values()) == {False}
 
 
@@ -335,8 +338,8 @@ def test_a_reply_lost_at_start_is_read_again_and_the_stream_goes_on(rig):
     r.virtual.inject("vanish", 2, after_packets=2, lasting=1)      # packet 2, servo 2's first read, is lost
     traj = wave(r.map.joints)
     stats = r.streamer.run(traj)
-    assert [(i.kind, i.servo_id) for i in r.virtual.received()[:4]] == [("read", 1), ("read", 2), ("read", 2),
-                                                                         ("read", 7)]
+    assert [(i.kind, i.servo_id) for i in r.virtual.received()[:4]] == [(InstructionKind.READ, sid)
+                                                                         for sid in (1, 2, 2, 7)]
     assert stats.reason == "end of trajectory"
     assert r.virtual.goals() == dict(zip(r.map.ids, r.map.to_ticks(traj.q[-1])))
 
@@ -348,7 +351,7 @@ def test_a_servo_silent_at_start_is_tried_max_misses_times_and_nothing_moves(rig
         r.streamer.run(wave(r.map.joints))
     received = r.virtual.received()
     assert [i.servo_id for i in received] == [1, 2, 2, 2]
-    assert not any(i.kind == "sync_write" for i in received)
+    assert not any(i.kind is InstructionKind.SYNC_WRITE for i in received)
     assert set(r.virtual.torques().values()) == {False}
 
 
@@ -366,3 +369,20 @@ def test_intermittent_faults_hit_exactly_their_packets_and_a_fault_for_good_outl
             r.bus.read_position(spec, 0.05)
     with pytest.raises(ValueError, match="lasting"):
         r.virtual.inject("no_reply", lasting=0)
+
+
+@pytest.mark.parametrize("protocol", list(ROBOTS))
+def test_ping_is_none_only_for_silence_and_raises_a_corrupt_reply(rig, protocol):
+    """A scan must not report "nobody there" for a servo whose answers are garbled: the bus tells silence
+    (NoReply) from corruption (CorruptReply) by type, not by the words of the message."""
+    r = rig(ROBOTS[protocol])
+    spec = r.map.servos[0]
+    assert r.bus.ping(spec.id, 0.2).id == spec.id
+    assert r.bus.ping(max(r.bus.codec.id_range), 0.05) is None          # no servo there
+    r.virtual.inject("bad_checksum", spec.id)
+    if protocol == "futaba_rs30x":      # an RS30x acknowledges a ping with one byte and no checksum:
+        assert r.bus.ping(spec.id, 0.2) is None                         # a garbled ACK is no ACK
+        return
+    with pytest.raises(BusError, match="corrupt reply") as info:
+        r.bus.ping(spec.id, 0.2)
+    assert not isinstance(info.value, NoReply)

@@ -1,9 +1,11 @@
-"""Task models: each part's transitions; a task includes its end state and not its start state."""
+"""Transitions and per-time targets: a transition includes its end state and not its start state."""
 
 from __future__ import annotations
 
 from retarget.notation import Entry, Score, Symbol
-from retarget.tasks import Task, part_tasks, tasks, timeline
+import numpy as np
+
+from retarget.tasks import Transition, part_transitions, targets_at, timeline, transitions
 
 LOW, FWD, UP = Symbol("place", "low"), Symbol("forward", "middle"), Symbol("place", "high")
 
@@ -15,25 +17,38 @@ def score() -> Score:
     })
 
 
-def test_each_transition_is_a_task_ending_in_its_state():
-    arm = part_tasks(score(), "right_upper_arm")
-    assert arm == [Task("right_upper_arm", None, LOW, 0.0, 0.0), Task("right_upper_arm", LOW, FWD, 0.5, 1.0),
-                   Task("right_upper_arm", FWD, UP, 1.5, 2.0)]
-    # the task includes its end state, not its start state: each state is the goal of exactly one task
+def test_each_transition_ends_in_its_state():
+    arm = part_transitions(score(), "right_upper_arm")
+    assert arm == [Transition("right_upper_arm", None, LOW, 0.0, 0.0), Transition("right_upper_arm", LOW, FWD, 0.5, 1.0),
+                   Transition("right_upper_arm", FWD, UP, 1.5, 2.0)]
+    # a transition includes its end state, not its start state: each state is the goal of exactly one transition
     assert [t.state for t in arm] == [LOW, FWD, UP]
     assert [t.before for t in arm[1:]] == [t.state for t in arm[:-1]]
     assert arm[1].duration == 0.5
 
 
 def test_rotation_parts_have_degree_states():
-    torso = part_tasks(score(), "torso")
+    torso = part_transitions(score(), "torso")
     assert [(t.before, t.state) for t in torso] == [(None, 0.0), (0.0, 30.0)]
 
 
-def test_tasks_per_part_and_timeline():
-    per_part = tasks(score())
+def test_transitions_per_part_and_timeline():
+    per_part = transitions(score())
     assert set(per_part) == {"right_upper_arm", "torso"}
     ordered = timeline(score())
     assert [(t.part, t.end) for t in ordered] == [("right_upper_arm", 0.0), ("torso", 0.0), ("torso", 0.8),
                                                   ("right_upper_arm", 1.0), ("right_upper_arm", 2.0)]
-    assert part_tasks(score(), "head") == []
+    assert part_transitions(score(), "head") == []
+
+
+def test_targets_at_ties_missing_parts_to_their_neighbours_and_holds_the_torso():
+    sc = score()
+    early = targets_at(sc, ["right_upper_arm", "right_forearm", "right_hand"], 0.1)
+    assert early.own == {"right_upper_arm": LOW}
+    # the forearm and hand the score leaves empty follow the upper arm (hand -> forearm -> upper arm)
+    assert np.allclose(early.directions["right_hand"], LOW.vector())
+    assert np.allclose(early.directions["right_forearm"], LOW.vector())
+    assert early.yaw == 0.0   # the torso's first state (0 degrees) until its next is reached at 0.8 s
+    late = targets_at(sc, ["right_upper_arm", "left_upper_arm"], 1.2)
+    assert late.own == {"right_upper_arm": FWD} and "left_upper_arm" not in late.directions
+    assert np.isclose(late.yaw, np.radians(30.0))

@@ -26,7 +26,8 @@ def read_capture(path: str | Path, **options) -> Motion:
         from . import bvh
         return bvh.read(path, **options)
     if suffix == ".npz":
-        return Motion.load(path)
+        from . import motion_npz
+        return motion_npz.read(path)
     raise InputError(f"unknown capture format '{suffix}' (expected .csv, .bvh or .npz)", path=path)
 
 

@@ -7,13 +7,11 @@ import time
 from dataclasses import dataclass
 
 from . import codec_for
-from .codec import ChecksumError, Codec, Instruction, Reply, ping, read, sync_write
+from .codec import Codec, CorruptReply, Instruction, Reply, ping, read, sync_write
 from .config import ServoMap, ServoSpec
-from .transport import BusError, SerialTransport
+from .transport import BusError, NoReply, SerialTransport
 
 log = logging.getLogger(__name__)
-
-FUTABA_GOAL_TIME_UNIT = 0.01   # s per unit of the RS30x goal time register (right after goal position)
 
 
 @dataclass(frozen=True)
@@ -45,7 +43,7 @@ class ServoBus:
         return len(raw)
 
     def request(self, inst: Instruction, timeout: float | None = None) -> Reply:
-        """Send an instruction and return the servo's reply, or raise BusError."""
+        """Send an instruction and return the servo's reply; NoReply past the deadline, BusError if corrupt."""
         timeout = self.timeout if timeout is None else timeout
         self.transport.reset_input()
         self.transport.write(self.codec.encode(inst))
@@ -55,12 +53,12 @@ class ServoBus:
         while True:
             remaining = deadline - time.perf_counter()
             if remaining <= 0:
-                raise BusError(f"servo {inst.servo_id}: no reply to {inst.kind} within {timeout * 1e3:.0f} ms")
+                raise NoReply(f"servo {inst.servo_id}: no reply to {inst.kind} within {timeout * 1e3:.0f} ms")
             buf += self.transport.read(max(1, want - len(buf)), remaining)
             while buf:
                 try:
                     reply, used = self.codec.decode_reply(buf, inst)
-                except ChecksumError as exc:
+                except CorruptReply as exc:
                     raise BusError(f"servo {inst.servo_id}: corrupt reply to {inst.kind} ({exc})") from None
                 if used == 0:
                     break
@@ -69,12 +67,13 @@ class ServoBus:
                     return reply
 
     def ping(self, servo_id: int, timeout: float | None = None) -> PingResult | None:
-        """Who is at `servo_id`: model number (where the protocol tells) and position, or None."""
+        """Who is at `servo_id`: model number (where the protocol tells) and position, or None if silent.
+
+        Only silence means "nobody there": a corrupt reply or a failing port is raised, not hidden in a scan.
+        """
         try:
             reply = self.request(ping(servo_id), timeout)
-        except BusError as exc:
-            if "corrupt" in str(exc):
-                raise
+        except NoReply:
             return None
         spec = self._spec_or_none(servo_id)
         model = spec.model if spec is not None else self.map.servos[0].model
@@ -97,21 +96,13 @@ class ServoBus:
     def read_position(self, spec: ServoSpec, timeout: float | None = None) -> int:
         """Present position of one servo (ticks)."""
         reg = spec.model.present_position
-        reply = self.request(read(spec.id, reg.address, reg.size), timeout)
-        if len(reply.data) != reg.size:
-            raise BusError(f"servo {spec.id}: read returned {len(reply.data)} bytes, expected {reg.size}")
-        return spec.model.unpack(reply.data)
+        return spec.model.unpack(self.request(read(spec.id, reg.address, reg.size), timeout).data)
 
     def goal_instruction(self, ticks: list[int], period: float) -> Instruction:
-        """One sync write of every servo's goal (Futaba: with the goal time of one period)."""
-        model = self.map.servos[0].model
-        reg = model.goal_position
-        values = {}
-        for spec, tick in zip(self.map.servos, ticks):
-            data = spec.model.pack(tick, reg.size)
-            if self.map.protocol == "futaba_rs30x":
-                data += int(round(period / FUTABA_GOAL_TIME_UNIT)).to_bytes(2, "little")
-            values[spec.id] = data
+        """One sync write of every servo's goal, each servo's data as its codec lays it out (goal_payload)."""
+        reg = self.map.servos[0].model.goal_position
+        values = {spec.id: self.codec.goal_payload(spec.model.pack(tick, reg.size), period)
+                  for spec, tick in zip(self.map.servos, ticks)}
         return sync_write(self.codec.broadcast_id, reg.address, values)
 
     def write_goals(self, ticks: list[int], period: float) -> int:

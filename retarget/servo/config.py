@@ -1,4 +1,8 @@
-"""A robot TOML's [servo] section as a ServoMap: servo models, ids, joints, and radians <-> ticks."""
+"""A robot TOML's [servo] section as a ServoMap: servo models, ids, joints, and radians <-> ticks.
+
+Parsing needs no robot model: `retarget.robot` parses a robot's [servo] once into `RobotModel.servo_map`, and a
+bare servo rig (a TOML with a [servo] section and no URDF) is read with `load_servo_map` alone.
+"""
 
 from __future__ import annotations
 
@@ -10,15 +14,10 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.text import read_toml
-from ..robot import (
-    DEFAULT_ACCELERATION,
-    DEFAULT_JERK,
-    DEFAULT_VELOCITY,
-    JointLimits,
-    robot_toml,
-)
+from ..limits import JointLimits, from_tables
+from . import CODECS
 
-PROTOCOLS = ("dynamixel2", "futaba_rs30x", "feetech_sts")
+PROTOCOLS = tuple(CODECS)   # the protocol names, one per codec
 STOP_POLICIES = ("hold", "torque_off")
 
 
@@ -45,6 +44,7 @@ class ServoModel:
     present_position: Register
     signed: bool = False          # positions are two's-complement (Futaba)
     big_endian: bool = False      # multi-byte values high byte first (Feetech SCS)
+    sign_bit: int | None = None   # positions are sign-magnitude with this sign bit (Feetech STS: 15)
     max_speed: float = 6.0        # rad/s the emulator moves at (about the no-load speed)
     model_register: Register = Register(0, 2)
 
@@ -56,11 +56,16 @@ class ServoModel:
     def pack(self, value: int, size: int | None = None) -> bytes:
         """An integer register value as the bytes the servo expects."""
         size = self.goal_position.size if size is None else size
+        if self.sign_bit is not None and value < 0:
+            value = -value | 1 << self.sign_bit
         return int(value).to_bytes(size, "big" if self.big_endian else "little", signed=self.signed and value < 0)
 
     def unpack(self, data: bytes) -> int:
-        """Register bytes back to an integer (sign-extended for signed models)."""
-        return int.from_bytes(data, "big" if self.big_endian else "little", signed=self.signed)
+        """Register bytes back to an integer (sign-extended for signed models, sign-magnitude for sign_bit)."""
+        value = int.from_bytes(data, "big" if self.big_endian else "little", signed=self.signed)
+        if self.sign_bit is not None and value >> self.sign_bit & 1:
+            return -(value & ((1 << self.sign_bit) - 1))
+        return value
 
 
 _X_SERIES = dict(protocol="dynamixel2", ticks_per_rev=4096, tick_min=0, tick_max=4095,
@@ -81,7 +86,7 @@ MODELS: dict[str, ServoModel] = {m.name: m for m in (
                Register(0x2A, 2), signed=True, max_speed=math.radians(240)),
     # Feetech STS3215: 4096 per turn, little-endian (STS/SMS memory table).
     ServoModel("STS3215", "feetech_sts", 777, 4096, 0, 4095, Register(40, 1), Register(42, 2), Register(56, 2),
-               max_speed=45 * 2 * math.pi / 60, model_register=Register(3, 2)),
+               max_speed=45 * 2 * math.pi / 60, model_register=Register(3, 2), sign_bit=15),
     # Feetech SCS0009: 1024 over 300 degrees, big-endian (SCS memory table).
     ServoModel("SCS0009", "feetech_sts", 1284, 1024 * 360 / 300, 0, 1023, Register(40, 1), Register(42, 2),
                Register(56, 2), big_endian=True, max_speed=math.radians(600), model_register=Register(3, 2)),
@@ -177,7 +182,8 @@ def parse_servo_map(data: dict, path: str | Path = "<toml>") -> ServoMap:
     if policy not in STOP_POLICIES:
         raise InputError(f"unknown stop_policy {policy!r} (one of {', '.join(STOP_POLICIES)})", path=path,
                          field="servo.stop_policy")
-    baud = _int_field(servo, "baud", path, "servo", default=1_000_000)
+    codec = CODECS[protocol]
+    baud = _int_field(servo, "baud", path, "servo", default=codec.default_baud)
     entries = servo.get("map")
     if not isinstance(entries, list) or not entries:
         raise InputError("no [[servo.map]] entries", path=path, field="servo.map")
@@ -219,8 +225,9 @@ def parse_servo_map(data: dict, path: str | Path = "<toml>") -> ServoMap:
     for s in servos:
         if ids.count(s.id) > 1:
             raise InputError(f"servo id {s.id} appears twice", path=path, field="servo.map")
-        if not 0 <= s.id <= (127 if protocol == "futaba_rs30x" else 252):
-            raise InputError(f"servo id {s.id} out of range for {protocol}", path=path, field="servo.map")
+        if s.id not in codec.id_range:
+            raise InputError(f"servo id {s.id} out of range for {protocol} ({codec.id_range.start}.."
+                             f"{codec.id_range.stop - 1})", path=path, field="servo.map")
     joints = [s.joint for s in servos]
     for j in joints:
         if joints.count(j) > 1:
@@ -228,42 +235,24 @@ def parse_servo_map(data: dict, path: str | Path = "<toml>") -> ServoMap:
     return ServoMap(protocol, baud, policy, servos, str(path), data)
 
 
-def load_servo_map(robot: str | Path) -> ServoMap:
-    """The ServoMap of a robot name or TOML path."""
-    path = robot_toml(robot)
+def load_servo_map(path: str | Path) -> ServoMap:
+    """The ServoMap of a robot TOML file (a robot name is resolved by `retarget.robot.robot_toml`)."""
     return parse_servo_map(read_toml(path), path)
 
 
 def servo_joint_limits(servo_map: ServoMap, limits: JointLimits | None = None) -> JointLimits:
-    """Limits over the map's joints, in map order: the robot's joint limits inside each servo's tick range.
+    """Limits over the map's joints, in map order, each inside its servo's tick range.
 
-    Joints the robot's limits do not name take the TOML's [limits.<joint>] and [defaults] values.
+    A joint that `limits` (a robot model's) names keeps those; the others start from their servo's range and
+    take the TOML's [defaults], and, on a bare servo rig (no `limits`), its [limits.<joint>] tables. On a robot
+    model those tables are the model's own and were applied (and checked) there.
     """
-    defaults = servo_map.toml.get("defaults", {}) if isinstance(servo_map.toml.get("defaults"), dict) else {}
-    tables = servo_map.toml.get("limits", {}) if isinstance(servo_map.toml.get("limits"), dict) else {}
-    rows = []
-    for spec in servo_map.servos:
-        lo, hi = spec.radian_range()
-        own = tables.get(spec.joint, {})
-        if limits is not None and spec.joint in limits.names:
-            i = limits.names.index(spec.joint)
-            row = [limits.lower[i], limits.upper[i], limits.velocity[i], limits.acceleration[i], limits.jerk[i]]
-        else:
-            row = [own.get("lower", lo), own.get("upper", hi),
-                   own.get("velocity", defaults.get("velocity", DEFAULT_VELOCITY)),
-                   own.get("acceleration", defaults.get("acceleration", DEFAULT_ACCELERATION)),
-                   own.get("jerk", defaults.get("jerk", DEFAULT_JERK))]
-        for key, value in zip(("lower", "upper", "velocity", "acceleration", "jerk"), row):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise InputError(f"must be a finite number, got {value!r}", path=servo_map.source,
-                                 field=f"limits.{spec.joint}.{key}")
-        row[0], row[1] = max(float(row[0]), lo), min(float(row[1]), hi)
-        if row[0] > row[1]:
-            raise InputError(f"joint {spec.joint}: its limits and servo {spec.id}'s tick range do not overlap",
-                             path=servo_map.source, field="servo.map")
-        if min(row[2:]) <= 0:
-            raise InputError(f"joint {spec.joint}: velocity, acceleration and jerk limits must be positive",
-                             path=servo_map.source, field=f"limits.{spec.joint}")
-        rows.append([float(v) for v in row])
-    cols = np.array(rows).T
-    return JointLimits(servo_map.joints, cols[0], cols[1], cols[2], cols[3], cols[4])
+    joints = servo_map.joints
+    own = [j for j in joints if limits is None or j not in limits.names]
+    ranges = dict(zip(joints, (s.radian_range() for s in servo_map.servos)))
+    base = {"lower": [ranges[j][0] for j in own], "upper": [ranges[j][1] for j in own]}
+    tables = servo_map.toml.get("limits") if limits is None else None
+    merged = from_tables(own, base, servo_map.toml.get("defaults"), tables, servo_map.source)
+    if limits is not None:
+        merged = limits.joined(merged)
+    return merged.subset(joints).within_servos(servo_map.servos, where=servo_map.source)

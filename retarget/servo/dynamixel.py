@@ -7,13 +7,13 @@ Wherever FF FF FD appears after the header an extra FD is inserted (byte stuffin
 
 from __future__ import annotations
 
-from .codec import ChecksumError, Codec, Instruction, Reply
+from .codec import ChecksumError, Codec, CorruptReply, Instruction, InstructionKind, Reply, fitting
 
 HEADER = b"\xff\xff\xfd\x00"
 BROADCAST_ID = 0xFE
 INST_PING, INST_READ, INST_WRITE, INST_SYNC_WRITE, INST_STATUS = 0x01, 0x02, 0x03, 0x83, 0x55
-_KINDS = {INST_PING: "ping", INST_READ: "read", INST_WRITE: "write", INST_SYNC_WRITE: "sync_write"}
-_CODES = {v: k for k, v in _KINDS.items()}
+_KINDS = {INST_PING: InstructionKind.PING, INST_READ: InstructionKind.READ, INST_WRITE: InstructionKind.WRITE,
+          INST_SYNC_WRITE: InstructionKind.SYNC_WRITE}
 
 
 def _crc_table() -> list[int]:
@@ -104,17 +104,20 @@ class Dynamixel2(Codec):
 
     name = "dynamixel2"
     broadcast_id = BROADCAST_ID
+    id_range = range(0, 253)                    # 0..252 (e-Manual); 253 is reserved, 254 broadcasts
+    default_baud = 1_000_000                    # the XL-320's factory rate (X series ship at 57 600)
+    default_model = "XL-320"
     ping_data_length = 3
 
     def encode(self, inst: Instruction) -> bytes:
         """Instruction -> packet bytes."""
-        if inst.kind == "ping":
+        if inst.kind is InstructionKind.PING:
             return packet(inst.servo_id, INST_PING)
-        if inst.kind == "read":
+        if inst.kind is InstructionKind.READ:
             return packet(inst.servo_id, INST_READ, _u16(inst.address) + _u16(inst.length))
-        if inst.kind == "write":
+        if inst.kind is InstructionKind.WRITE:
             return packet(inst.servo_id, INST_WRITE, _u16(inst.address) + inst.data)
-        if inst.kind == "sync_write":
+        if inst.kind is InstructionKind.SYNC_WRITE:
             params = bytearray(_u16(inst.address) + _u16(inst.length))
             for sid, data in inst.items:
                 params += bytes([sid]) + data
@@ -128,7 +131,7 @@ class Dynamixel2(Codec):
             return None, used
         sid, body = frame
         code, params = body[0], body[1:]
-        kind = _KINDS.get(code, f"inst_{code:#04x}")
+        kind = _KINDS.get(code, InstructionKind.OTHER)
         if code == INST_READ and len(params) == 4:
             return Instruction(kind, sid, params[0] | params[1] << 8, params[2] | params[3] << 8), used
         if code == INST_WRITE and len(params) >= 2:
@@ -151,10 +154,12 @@ class Dynamixel2(Codec):
         if frame is None:
             return None, used
         sid, body = frame
-        if body[0] != INST_STATUS or len(body) < 2:
+        if body[0] != INST_STATUS:
             return None, used  # an echo of our own instruction or another packet: skip it
-        return Reply(sid, body[1], body[2:]), used
+        if len(body) < 2:
+            raise CorruptReply(f"Dynamixel status packet from servo {sid} without its error byte")
+        return fitting(Reply(sid, body[1], body[2:]), inst), used
 
     def expects_reply(self, inst: Instruction) -> bool:
         """Every unicast instruction is answered (status return level 2)."""
-        return inst.kind != "sync_write" and inst.servo_id != BROADCAST_ID
+        return inst.kind is not InstructionKind.SYNC_WRITE and inst.servo_id != BROADCAST_ID

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 
 from . import codec_for
-from .codec import ChecksumError, Codec, Instruction, Reply
+from .codec import ChecksumError, Codec, Instruction, InstructionKind, Reply
 from .config import ServoMap, ServoModel
 from .transport import PtyPair, SerialTransport
 
@@ -123,7 +123,7 @@ class Emulator:
         self.faults.append((kind, servo_id, start, None if lasting is None else first_hit + lasting))
         self._activate_faults()
 
-    def received(self, kind: str | None = None) -> list[Instruction]:
+    def received(self, kind: InstructionKind | None = None) -> list[Instruction]:
         """Valid instructions received so far, optionally of one kind."""
         return [r.instruction for r in self.log
                 if r.instruction is not None and (kind is None or r.instruction.kind == kind)]
@@ -223,7 +223,7 @@ class Emulator:
         if self.closed:
             return
         now = time.perf_counter()
-        if inst.kind == "sync_write":
+        if inst.kind is InstructionKind.SYNC_WRITE:
             for sid, data in inst.items:
                 servo = self.servos.get(sid)
                 if servo is not None and ("vanish", sid) not in self.active:
@@ -232,12 +232,12 @@ class Emulator:
         servo = self.servos.get(inst.servo_id)
         if servo is None or ("vanish", servo.id) in self.active:
             return
-        if inst.kind == "write":
+        if inst.kind is InstructionKind.WRITE:
             servo.write(inst.address, inst.data, now)
             reply = Reply(servo.id)
-        elif inst.kind == "read":
+        elif inst.kind is InstructionKind.READ:
             reply = Reply(servo.id, 0, servo.read(inst.address, inst.length, now))
-        elif inst.kind == "ping":
+        elif inst.kind is InstructionKind.PING:
             reg = servo.model.model_register
             reply = Reply(servo.id, 0, servo.read(reg.address, self.codec.ping_data_length, now))
         else:
@@ -317,7 +317,7 @@ class VirtualBus:
         """The emulated servos' torque enables."""
         return self._call("torques")
 
-    def received(self, kind: str | None = None) -> list[Instruction]:
+    def received(self, kind: InstructionKind | None = None) -> list[Instruction]:
         """Valid instructions the emulator received, in order."""
         return self._call("received", kind)
 

@@ -7,11 +7,12 @@ are one byte each; multi-byte registers are little-endian on STS, big-endian on 
 
 from __future__ import annotations
 
-from .codec import ChecksumError, Codec, Instruction, Reply
+from .codec import ChecksumError, Codec, Instruction, InstructionKind, Reply, fitting
 
 BROADCAST_ID = 0xFE
 INST_PING, INST_READ, INST_WRITE, INST_SYNC_WRITE = 0x01, 0x02, 0x03, 0x83
-_KINDS = {INST_PING: "ping", INST_READ: "read", INST_WRITE: "write", INST_SYNC_WRITE: "sync_write"}
+_KINDS = {INST_PING: InstructionKind.PING, INST_READ: InstructionKind.READ, INST_WRITE: InstructionKind.WRITE,
+          INST_SYNC_WRITE: InstructionKind.SYNC_WRITE}
 
 
 def checksum(body: bytes) -> int:
@@ -55,16 +56,19 @@ class FeetechSTS(Codec):
 
     name = "feetech_sts"
     broadcast_id = BROADCAST_ID
+    id_range = range(0, 253)                    # 0..252 (the SDK's MAX_ID 0xFC); 254 broadcasts
+    default_baud = 1_000_000                    # STS factory rate (SMS RS-485 models ship at 115 200)
+    default_model = "STS3215"
 
     def encode(self, inst: Instruction) -> bytes:
         """Instruction -> packet bytes."""
-        if inst.kind == "ping":
+        if inst.kind is InstructionKind.PING:
             return packet(inst.servo_id, INST_PING)
-        if inst.kind == "read":
+        if inst.kind is InstructionKind.READ:
             return packet(inst.servo_id, INST_READ, bytes([inst.address, inst.length]))
-        if inst.kind == "write":
+        if inst.kind is InstructionKind.WRITE:
             return packet(inst.servo_id, INST_WRITE, bytes([inst.address]) + inst.data)
-        if inst.kind == "sync_write":
+        if inst.kind is InstructionKind.SYNC_WRITE:
             params = bytearray([inst.address, inst.length])
             for sid, data in inst.items:
                 params += bytes([sid]) + data
@@ -77,7 +81,7 @@ class FeetechSTS(Codec):
         if frame is None:
             return None, used
         sid, code, params = frame
-        kind = _KINDS.get(code, f"inst_{code:#04x}")
+        kind = _KINDS.get(code, InstructionKind.OTHER)
         if code == INST_READ and len(params) == 2:
             return Instruction(kind, sid, params[0], params[1]), used
         if code == INST_WRITE and len(params) >= 1:
@@ -98,8 +102,8 @@ class FeetechSTS(Codec):
         if frame is None:
             return None, used
         sid, error, params = frame
-        return Reply(sid, error, params), used
+        return fitting(Reply(sid, error, params), inst), used
 
     def expects_reply(self, inst: Instruction) -> bool:
         """Unicast instructions are answered (response level 1); broadcasts and sync writes are not."""
-        return inst.kind != "sync_write" and inst.servo_id != BROADCAST_ID
+        return inst.kind is not InstructionKind.SYNC_WRITE and inst.servo_id != BROADCAST_ID

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 from functools import reduce
 
-from .codec import ChecksumError, Codec, Instruction, Reply
+from .codec import ChecksumError, Codec, Instruction, InstructionKind, Reply, fitting
 
 HEADER, RETURN_HEADER = b"\xfa\xaf", b"\xfd\xdf"
 LONG_ID = 0x00
 FLAG_NONE, FLAG_ACK, FLAG_RETURN_SPECIFIED = 0x00, 0x01, 0x0F
 ACK, NACK = 0x07, 0x08
+GOAL_TIME_UNIT = 0.01      # s per unit of the goal time register (0x20, right after goal position 0x1E)
 # return flags that ask for a fixed block of the memory map: flag -> (first address, length)
 MAP_BLOCKS = {0x03: (0, 30), 0x05: (30, 30), 0x07: (20, 10), 0x09: (42, 18), 0x0B: (30, 12), 0x0D: (60, 68)}
 
@@ -59,16 +60,19 @@ class FutabaRS30x(Codec):
 
     name = "futaba_rs30x"
     broadcast_id = LONG_ID
+    id_range = range(1, 128)                    # 1..127 (manual, No.4 Servo ID); 0 marks a long packet
+    default_baud = 115_200                      # factory Baud Rate register 07H (manual, No.6)
+    default_model = "RS303MR"
 
     def encode(self, inst: Instruction) -> bytes:
         """Instruction -> short or long packet."""
-        if inst.kind == "ping":
+        if inst.kind is InstructionKind.PING:
             return packet(HEADER, inst.servo_id, FLAG_ACK, 0xFF, 0, 0)
-        if inst.kind == "read":
+        if inst.kind is InstructionKind.READ:
             return packet(HEADER, inst.servo_id, FLAG_RETURN_SPECIFIED, inst.address, inst.length, 0)
-        if inst.kind == "write":
+        if inst.kind is InstructionKind.WRITE:
             return packet(HEADER, inst.servo_id, FLAG_NONE, inst.address, len(inst.data), 1, inst.data)
-        if inst.kind == "sync_write":
+        if inst.kind is InstructionKind.SYNC_WRITE:
             data = b"".join(bytes([sid]) + d for sid, d in inst.items)
             return packet(HEADER, LONG_ID, FLAG_NONE, inst.address, inst.length + 1, len(inst.items), data)
         raise ValueError(f"Futaba RS30x has no instruction {inst.kind!r}")
@@ -82,26 +86,26 @@ class FutabaRS30x(Codec):
         if sid == LONG_ID:
             size = length - 1
             items = tuple((data[i], data[i + 1:i + length]) for i in range(0, len(data), length))
-            return Instruction("sync_write", LONG_ID, address, size, items=items), used
+            return Instruction(InstructionKind.SYNC_WRITE, LONG_ID, address, size, items=items), used
         if flag == FLAG_ACK and count == 0:
-            return Instruction("ping", sid), used
+            return Instruction(InstructionKind.PING, sid), used
         if flag == FLAG_RETURN_SPECIFIED and count == 0:
-            return Instruction("read", sid, address, length), used
+            return Instruction(InstructionKind.READ, sid, address, length), used
         if flag in MAP_BLOCKS and count == 0:
-            return Instruction("read", sid, *MAP_BLOCKS[flag]), used
+            return Instruction(InstructionKind.READ, sid, *MAP_BLOCKS[flag]), used
         if count == 1:
-            return Instruction("write", sid, address, length, data), used
-        return Instruction(f"flag_{flag:#04x}", sid, address, length, data), used
+            return Instruction(InstructionKind.WRITE, sid, address, length, data), used
+        return Instruction(InstructionKind.OTHER, sid, address, length, data), used
 
     def encode_reply(self, inst: Instruction, reply: Reply) -> bytes:
         """ACK byte for a ping, a return packet for a read."""
-        if inst.kind == "ping":
+        if inst.kind is InstructionKind.PING:
             return bytes([NACK if reply.error else ACK])
         return packet(RETURN_HEADER, reply.servo_id, reply.error, inst.address, len(reply.data), 1, reply.data)
 
     def decode_reply(self, buf: bytes, inst: Instruction) -> tuple[Reply | None, int]:
         """Return bytes -> reply (host side)."""
-        if inst.kind == "ping":
+        if inst.kind is InstructionKind.PING:
             for i, byte in enumerate(buf):
                 if byte in (ACK, NACK):
                     return Reply(inst.servo_id, int(byte == NACK)), i + 1
@@ -110,8 +114,13 @@ class FutabaRS30x(Codec):
         if frame is None:
             return None, used
         sid, flags, _, _, _, data = frame
-        return Reply(sid, flags, data), used
+        return fitting(Reply(sid, flags, data), inst), used
 
     def expects_reply(self, inst: Instruction) -> bool:
         """Only ACK requests and memory reads are answered."""
-        return inst.kind in ("ping", "read")
+        return inst.kind in (InstructionKind.PING, InstructionKind.READ)
+
+    def goal_payload(self, position: bytes, period: float) -> bytes:
+        """The goal position and then the goal time register: an RS30x reaches its goal in that time, so
+        one stream period makes it move smoothly from one sample to the next instead of at full speed."""
+        return position + int(round(period / GOAL_TIME_UNIT)).to_bytes(2, "little")

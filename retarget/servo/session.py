@@ -1,20 +1,22 @@
-"""What `retarget stream` and `retarget servos scan` do, as library calls: open a bus, scan it, stream, dry-run."""
+"""Bus sessions as library calls: open a bus, scan it, dry-run or stream a Trajectory on it.
+
+Only bus things live here: which robot, which file and which stages come before (a score decoded and planned
+first) are retarget.pipeline's business; this module is handed a ServoMap, JointLimits and a Trajectory.
+"""
 
 from __future__ import annotations
 
 import logging
 from contextlib import contextmanager
-from dataclasses import replace
-from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterator
 
 from ..errors import InputError
+from ..limits import JointLimits
 from ..plan import Trajectory
-from ..robot import JointLimits
-from . import codec_for
+from . import CODECS, codec_for
 from .bus import PingResult, ServoBus
 from .codec import read
-from .config import MODELS, ServoMap, ServoSpec, load_servo_map, servo_joint_limits
+from .config import MODELS, ServoMap, ServoSpec
 from .streamer import Streamer, StreamStats, commands
 from .transport import SerialTransport
 
@@ -25,30 +27,11 @@ log = logging.getLogger(__name__)
 
 VIRTUAL = "virtual"
 VIRTUAL_MAX_MISSES = 50       # the emulator shares our CPUs: a starved emulator is not a silent servo (0.5 s at 100 Hz)
-DEFAULT_MODEL = {"dynamixel2": "XL-320", "futaba_rs30x": "RS303MR", "feetech_sts": "STS3215"}
-
-
-def robot_servos(robot: str, protocol: str | None = None, baud: int | None = None) -> tuple[ServoMap, JointLimits]:
-    """A robot's servo map (with --protocol/--baud overrides) and its limits in map order.
-
-    A robot TOML with a URDF gets its joint limits from the robot model; one without (a bare servo rig)
-    from its servo ranges, [limits.<joint>] and [defaults].
-    """
-    servo_map = load_servo_map(robot)
-    if protocol is not None and protocol != servo_map.protocol:
-        raise InputError(f"robot {robot} speaks {servo_map.protocol}, not {protocol}", field="--protocol")
-    if baud is not None:
-        servo_map = replace(servo_map, baud=baud)
-    limits = None
-    if "urdf" in servo_map.toml:
-        from ..robot import RobotModel
-        limits = RobotModel.load(robot).limits
-    return servo_map, servo_joint_limits(servo_map, limits)
 
 
 def scan_map(protocol: str, ids: list[int], baud: int) -> ServoMap:
     """A servo map for scanning without a robot: the protocol's default model at every id."""
-    model = MODELS[DEFAULT_MODEL[protocol]]
+    model = MODELS[CODECS[protocol].default_model]
     servos = [ServoSpec(i, f"servo{i}", model, (model.tick_min + model.tick_max) / 2, 1, model.tick_min,
                         model.tick_max) for i in ids]
     return ServoMap(protocol, baud, "hold", servos, "<scan>")
@@ -110,20 +93,6 @@ def scan_table(found: list[PingResult], servo_map: ServoMap | None) -> str:
         model = names.get(r.model_number, str(r.model_number))
         lines.append(f"{r.id:>4}  {model:<12} {'' if r.position is None else r.position:>6}  {joint}")
     return "\n".join(lines)
-
-
-def load_trajectory(path: str | Path, robot: str, rate: float) -> Trajectory:
-    """A trajectory file as is; a score decoded on the robot and planned at `rate` first."""
-    path = Path(path)
-    if path.suffix.lower() in (".csv", ".npz"):
-        return Trajectory.load(path)
-    from ..decode import decode
-    from ..io import read_score
-    from ..plan import plan
-    from ..robot import RobotModel
-    score = read_score(path)
-    model = RobotModel.load(robot)
-    return plan(decode(score, model), model.limits, rate_hz=rate).trajectory
 
 
 def dry_run(traj: Trajectory, servo_map: ServoMap, limits: JointLimits, rate: float, show: int = 3) -> str:

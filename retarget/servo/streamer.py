@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..plan import Trajectory
-from ..robot import JointLimits
+from ..limits import JointLimits
 from .bus import ServoBus
 from .codec import read
 from .config import ServoMap, ServoSpec

@@ -21,6 +21,10 @@ class BusError(RetargetError):
     """The serial bus failed while talking to the servos (timeout, corrupt reply, port gone)."""
 
 
+class NoReply(BusError):
+    """A servo did not answer within the deadline: a scan's "nobody at this id", unlike a corrupt reply."""
+
+
 class PortError(BusError):
     """The port itself failed (unplugged, closed, I/O error): nothing more can be sent."""
 

@@ -1,0 +1,193 @@
+"""Self-collision as a constraint: linearised distances keeping each arm out of the torso, the head and the other arm.
+
+For a pair closer than `activation` with signed distance d, witness points p1 (on link 1, joint j1) and p2, and
+unit normal n from 1 to 2, moving the joints changes d by
+
+    dd = -n . (v(p1) - v(p2)),   v(p) = J_lin,j dq + W_j dq x (p - o_j) = [n, (p - o_j) x n] . (J_j dq)
+
+and the row d + dd >= margin is G dq <= h with G = [n, (p1 - o1) x n] J_j1 - [n, (p2 - o2) x n] J_j2,
+h = d - margin. A trial is refused if it goes into collision, or deeper where the iterate already was.
+Only arm-vs-body and arm-vs-arm pairs are checked (legs are not part of the body here), meshes become convex
+hulls (fast GJK), pairs closer than the margin at the rest pose or between adjacent links are left out (they
+cannot be separated), and coal's collision test with a security margin (cheaper than a distance) picks the
+pairs worth an exact distance.
+"""
+
+from __future__ import annotations
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from ..robot import RobotModel
+from .configuration import Configuration, cross_rows
+from .constraints import Constraint
+
+_DIST_REQUEST = coal.DistanceRequest()
+_TOUCH = 1e-6  # security margin of the collision verdict: pairs closer than this (1 um) count as colliding
+
+
+class SelfCollision(Constraint):
+    """Distance rows for the checked pairs of a robot's collision model (see the module docstring)."""
+
+    def __init__(self, robot: RobotModel, margin: float = 0.01, activation: float = 0.06) -> None:
+        if robot.collision_model is None:
+            raise ValueError(f"{robot.name} has no collision model")
+        self.robot = robot
+        self.margin = margin
+        self.activation = activation
+        self.data = robot.model.createData()   # for checks of a bare q (collides, min_distance)
+        gm = robot.collision_model.copy()
+        for obj in gm.geometryObjects:
+            geom = obj.geometry
+            if hasattr(geom, "buildConvexHull") and not isinstance(geom, coal.Convex):
+                geom.buildConvexHull(True, "Qt")
+                obj.geometry = geom.convex
+            obj.geometry.computeLocalAABB()
+        self.geom_model = gm
+        groups = self._groups()
+        candidates = [(a, b) for a in groups["left"] for b in groups["body"] + groups["right"]]
+        candidates += [(a, b) for a in groups["right"] for b in groups["body"]]
+        parents = robot.model.parents
+        objs = gm.geometryObjects
+        at_rest = pin.GeometryData(gm)
+        self.pairs: list[tuple[int, int]] = []
+        pin.framesForwardKinematics(robot.model, self.data, robot.q_rest_full)
+        pin.updateGeometryPlacements(robot.model, self.data, gm, at_rest)
+        for a, b in candidates:
+            ja, jb = objs[a].parentJoint, objs[b].parentJoint
+            if ja == jb or parents[ja] == jb or parents[jb] == ja:
+                continue
+            if coal_distance(objs[a].geometry, at_rest.oMg[a], objs[b].geometry, at_rest.oMg[b])[0] > margin:
+                self.pairs.append((a, b))
+        gm.removeAllCollisionPairs()
+        for a, b in self.pairs:
+            gm.addCollisionPair(pin.CollisionPair(a, b))
+        self.joint_of = [int(o.parentJoint) for o in objs]
+        self._flagging: dict[float, pin.GeometryData] = {}   # per security margin (see _placed)
+        self._broad: pin.BroadPhaseManager_NaiveCollisionManager | None = None   # on the _TOUCH data
+
+    def _groups(self) -> dict[str, list[int]]:
+        """Geometry indices of each arm, and of the body: the links carrying the chest (torso, pelvis) and the head."""
+        r = self.robot
+        m = r.model
+        body = set(m.supports[m.frames[r.body_frame].parentJoint])
+        roots, head = {}, set()
+        for side in ("left", "right"):
+            joints = [j for part, (fa, fb) in r.part_frames.items() if part.startswith(side)
+                      for j in m.supports[m.frames[fb].parentJoint] if j not in body]
+            if joints:
+                roots[side] = min(joints)
+        if "head" in r.part_frames:
+            head = {j for j in m.supports[m.frames[r.part_frames["head"][1]].parentJoint] if j not in body}
+        groups = {"left": [], "right": [], "body": []}
+        for i, obj in enumerate(self.geom_model.geometryObjects):
+            support = set(m.supports[obj.parentJoint])
+            side = next((s for s, root in roots.items() if root in support), None)
+            if side is not None:
+                groups[side].append(i)
+            elif obj.parentJoint in body or support & head:
+                groups["body"].append(i)
+        return groups
+
+    def _placed(self, data: pin.Data, within: float) -> pin.GeometryData:
+        """Geometry data placed by `data`'s joint placements, whose collision requests flag every pair closer than
+        `within` (one geometry data per margin, reused)."""
+        gd = self._flagging.get(within)
+        if gd is None:
+            gd = self._flagging[within] = pin.GeometryData(self.geom_model)
+            for req in gd.collisionRequests:
+                req.security_margin = within
+        pin.updateGeometryPlacements(self.robot.model, data, self.geom_model, gd)
+        return gd
+
+    def _bare(self, q_full: np.ndarray) -> pin.Data:
+        """This constraint's own data at a full configuration (joint placements only)."""
+        pin.forwardKinematics(self.robot.model, self.data, q_full)
+        return self.data
+
+    def _near(self, data: pin.Data, within: float) -> list[tuple[int, object]]:
+        """(pair index, exact distance result) of the pairs closer than `within` (coal's margin test first)."""
+        if not self.pairs:
+            return []
+        gd = self._placed(data, within)
+        pin.computeCollisions(self.geom_model, gd, False)
+        return [(k, pin.computeDistance(self.geom_model, gd, k))
+                for k, res in enumerate(gd.collisionResults) if res.isCollision()]
+
+    def closest(self, config: Configuration) -> list[tuple[int, object]]:
+        """The pairs within `activation` at an evaluated configuration and their distance results (kept there)."""
+        got = config.cache.get(self)
+        if got is None:
+            got = config.cache[self] = self._near(config.data, self.activation)
+        return got
+
+    def min_distance_at(self, config: Configuration) -> float:
+        """Smallest signed distance over the pairs within activation (inf when none is that close)."""
+        return min((res.min_distance for _, res in self.closest(config)), default=float("inf"))
+
+    def collides(self, q_full: np.ndarray) -> bool:
+        """Whether some checked pair touches (closer than 1 um): coal's broad phase (bounding boxes first) with its
+        exact narrow phase on the convex hulls, stopping at the first hit; on 3000 random g1 poses it agreed with the
+        signed distances everywhere, at 35 us against 460 us for the distances (penetration depths are costly)."""
+        if not self.pairs:
+            return False
+        gd = self._placed(self._bare(q_full), _TOUCH)
+        if self._broad is None:
+            self._broad = pin.BroadPhaseManager_NaiveCollisionManager(self.robot.model, self.geom_model, gd)
+        self._broad.update(False)
+        return bool(pin.computeCollisions(self._broad, True))
+
+    def min_distance(self, q_full: np.ndarray, within: float | None = None) -> float:
+        """Smallest signed distance over the checked pairs closer than `within` (default: activation; metres,
+        negative = penetration; inf when none is that close)."""
+        near = self._near(self._bare(q_full), self.activation if within is None else within)
+        return min((res.min_distance for _, res in near), default=float("inf"))
+
+    def distances(self, q_full: np.ndarray, within: float) -> dict[int, float]:
+        """Pair index -> signed distance of the pairs closer than `within` at a full configuration."""
+        return {k: res.min_distance for k, res in self._near(self._bare(q_full), within)}
+
+    def rows(self, config: Configuration) -> tuple[np.ndarray, np.ndarray] | None:
+        """G dq <= h meaning d_i + grad d_i . dq >= margin for every pair closer than activation (pair order)."""
+        close = [(k, res) for k, res in self.closest(config) if res.min_distance < self.activation]
+        if not close:
+            return None
+        dist = np.array([res.min_distance for _, res in close])
+        p1 = np.array([res.getNearestPoint1() for _, res in close])
+        p2 = np.array([res.getNearestPoint2() for _, res in close])
+        normal = np.array([res.normal for _, res in close])
+        # apart: the unit vector between the witness points (object 1 to object 2); touching: coal's normal
+        gap = p2 - p1
+        apart = dist > 1e-9
+        normal[apart] = gap[apart] / np.linalg.norm(gap[apart], axis=1, keepdims=True)
+        j1 = [self.joint_of[self.pairs[k][0]] for k, _ in close]
+        j2 = [self.joint_of[self.pairs[k][1]] for k, _ in close]
+        joints = sorted(set(j1) | set(j2))
+        slot = {j: i for i, j in enumerate(joints)}
+        jac = np.array([config.joint_jacobian(j) for j in joints])
+        origin = np.array([config.data.oMi[j].translation for j in joints])
+        s1 = [slot[j] for j in j1]
+        s2 = [slot[j] for j in j2]
+        c1 = np.hstack([normal, cross_rows(p1 - origin[s1], normal)])
+        c2 = np.hstack([normal, cross_rows(p2 - origin[s2], normal)])
+        G = np.einsum("mi,mij->mj", c1, jac[s1]) - np.einsum("mi,mij->mj", c2, jac[s2])
+        return G, dist - self.margin
+
+    def admits(self, trial: Configuration, current: Configuration) -> bool:
+        """No step into collision, nor deeper into one the iterate is already in."""
+        before = self.min_distance_at(current)
+        floor = 0.0 if before >= 0.0 else before - 1e-9
+        return self.min_distance_at(trial) >= floor
+
+
+def coal_distance(g1, m1: pin.SE3, g2, m2: pin.SE3) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance, witness points and unit normal (from object 1 to object 2) of two placed geometries."""
+    res = coal.DistanceResult()
+    coal.distance(g1, coal.Transform3s(m1.rotation, m1.translation),
+                  g2, coal.Transform3s(m2.rotation, m2.translation), _DIST_REQUEST, res)
+    p1, p2 = np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2())
+    normal = np.array(res.normal)
+    if res.min_distance > 1e-9:
+        normal = (p2 - p1) / np.linalg.norm(p2 - p1)
+    return float(res.min_distance), p1, p2, normal

@@ -1,0 +1,242 @@
+"""The decoder: a score's states become key poses of a robot, one solve_pose per key time.
+
+At each time any part reaches a state, the terms are the segment directions of every robot part (the score's
+own states and the neighbour ties of tasks.targets_at), the torso yaw where the robot has the joint, and a small
+pull to the rest posture, plus whatever the caller adds (`extra_terms`, `extra_constraints`, e.g. a Gaze or a
+FrameHalfSpace). Each solve is warm-started from the previous key pose, so the singular "reverse" case resolves
+by history. Self-collision rows are added only where the plain solution collides (most poses are clear, and the
+rows cost distance queries at every iterate). An arm whose segments do not re-encode to their target cells is
+solved again from sampled starts in those cells (seeds.py), plainly and then kept inside the cells.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator, Mapping, Sequence
+
+import numpy as np
+
+from ..notation import SEGMENTS, Score, Symbol, angle_deg, cell_ids, symbol_cell_id
+from ..robot import RobotModel
+from ..tasks import targets_at
+from .collision import SelfCollision
+from .configuration import Configuration
+from .constraints import Constraint, KeepCells
+from .keyposes import KeyPoses
+from .seeds import ArmSeeds, arms
+from .solver import Solution, SolverOptions, checked_solver, solve_pose
+from .terms import Posture, SegmentDirections, Term, TorsoYaw, torso_yaw_sign
+
+log = logging.getLogger(__name__)
+
+
+class Decoder:
+    """The direction terms of DESIGN.md solved for one robot, with collision handling and sampled restarts.
+
+    rest_weight, torso_weight: the Posture and TorsoYaw terms' weights (a direction's is 1); damping, max_iter,
+    tol, rtol, stall, settle, trust_radius, growth: the SolverOptions; margin, activation: SelfCollision's;
+    seed_samples, seed_checks, seeds_tried: how many arm samples to bin, to screen per cell pair for a
+    collision-free start, and to solve from."""
+
+    def __init__(self, robot: RobotModel, *, solver: str | None = None, rest_weight: float = 1e-3,
+                 damping: float = 1e-4, torso_weight: float = 10.0, max_iter: int = 100, tol: float = 2e-5,
+                 rtol: float = 1e-6, stall: float = 1e-4, settle: float = 5.0,
+                 trust_radius: float = 0.6, growth: float = 1.5, collision: bool = True, margin: float = 0.01,
+                 activation: float = 0.04, seed_samples: int = 100_000, seed_checks: int = 64,
+                 seeds_tried: int = 4) -> None:
+        self.robot = robot
+        self.solver = checked_solver(solver)
+        self.options = SolverOptions(solver=self.solver, damping=damping, max_iter=max_iter, tol=tol, rtol=rtol,
+                                     stall=stall, settle=settle, trust_radius=trust_radius, growth=growth)
+        self.rest_weight = rest_weight
+        self.torso_weight = torso_weight
+        self.seed_checks = seed_checks
+        self.seeds_tried = seeds_tried
+        self.collision = (SelfCollision(robot, margin=margin, activation=activation)
+                          if collision and robot.collision_model is not None else None)
+        self.yaw_index = None if robot.torso_yaw is None else robot.joint_names.index(robot.torso_yaw)
+        self.yaw_sign = 1.0 if robot.torso_yaw is None else torso_yaw_sign(robot)
+        self.arms = arms(robot)
+        self.seeds = {side: ArmSeeds(robot, side, seed_samples) for side in self.arms}
+        self._posture = Posture(robot, weight=rest_weight)
+        # the solver's two evaluation buffers (see configuration.py), reused by every solve of this decoder
+        self.buffers = (robot.model.createData(), robot.model.createData())
+
+    def prepare(self) -> "Decoder":
+        """Build the per-arm tables of sampled starts now (else on the first key pose that needs one)."""
+        for seeds in self.seeds.values():
+            seeds.table()
+        return self
+
+    def terms(self, targets: Mapping[str, np.ndarray], yaw: float | None) -> list[Term]:
+        """The decoder's own terms for body-frame part targets and a torso yaw (None: the yaw is left free)."""
+        terms: list[Term] = [SegmentDirections(self.robot, targets), self._posture]
+        if yaw is not None and self.yaw_index is not None:
+            terms.append(TorsoYaw(self.robot, yaw, weight=self.torso_weight))
+        return terms
+
+    def solve(self, targets: Mapping[str, np.ndarray], q0: np.ndarray, yaw: float | None = None,
+              cells: Mapping[str, Symbol] | None = None, extra_terms: Sequence[Term] = (),
+              extra_constraints: Sequence[Constraint] = ()) -> Solution:
+        """Joint configuration pointing each part's segment along its body-frame target, from q0.
+
+        With `cells` (the score's own symbols), an arm whose segments do not re-encode to their target cells is
+        solved again from sampled configurations of that arm lying in those cells (plain, then with rows keeping
+        each segment inside its cell); the warm start's solution stays wherever no such start does better.
+        """
+        q0 = np.clip(np.asarray(q0, dtype=float), self.robot.limits.lower, self.robot.limits.upper)
+        terms = self.terms(targets, yaw) + list(extra_terms)
+        sol = self._solve_from(terms, extra_constraints, q0)
+        if not cells:
+            return sol
+        for side in self._missed_sides(sol.q, cells):
+            sol = self._reseed(side, sol, q0, terms, extra_constraints, cells)
+        return sol
+
+    def _solve_from(self, terms: list[Term], constraints: Sequence[Constraint], start: np.ndarray,
+                    keep: Mapping[str, Symbol] | None = None) -> Solution:
+        """Solve without collision rows; where that pose collides, solve again from the start with the rows."""
+        constraints = list(constraints) + ([KeepCells(self.robot, keep)] if keep else [])
+        solve = lambda extra: solve_pose(self.robot, terms, constraints + extra, start,  # noqa: E731
+                                         options=self.options, buffers=self.buffers)
+        sol = solve([])
+        col = self.collision
+        if col is not None and col.collides(self.robot.full_q(sol.q)):
+            sol = solve([col])
+        return sol
+
+    def _missed_sides(self, q: np.ndarray, cells: Mapping[str, Symbol]) -> list[str]:
+        """Arms with a part whose achieved cell differs from its target cell."""
+        named = [(side, p) for side, parts in self.arms.items() for p in parts if p in cells]
+        if not named:
+            return []
+        got = cell_ids(Configuration(self.robot, q, self.buffers[0], derivatives=False).body_directions([p for _, p in named]))
+        missed = {side for (side, p), g in zip(named, got) if int(g) != symbol_cell_id(cells[p])}
+        return [side for side in self.arms if side in missed]
+
+    def _reseed(self, side: str, sol: Solution, q0: np.ndarray, terms: list[Term],
+                constraints: Sequence[Constraint], cells: Mapping[str, Symbol]) -> Solution:
+        """Re-solve one arm from sampled starts (see _starts). The first start that lands this arm in its cells,
+        and no other arm out of cells it was in, wins; otherwise the lowest cost (the warm start's solution unless
+        one is better). A solve that did not converge (e.g. it could not meet a constraint) never replaces one that
+        did."""
+        parts = self.arms[side]
+        if not all(p in cells for p in parts):
+            return sol
+        missed = set(self._missed_sides(sol.q, cells))
+        best = sol
+        for start, keep in self._starts(side, (sol.q, q0), cells):
+            trial = self._solve_from(terms, constraints, start, keep=keep)
+            if sol.converged and not trial.converged:
+                continue
+            if set(self._missed_sides(trial.q, cells)) <= missed - {side}:
+                return trial
+            if trial.cost < best.cost - 1e-6:
+                best = trial
+        return best
+
+    def _starts(self, side: str, bases: tuple[np.ndarray, ...], cells: Mapping[str, Symbol]
+                ) -> Iterator[tuple[np.ndarray, dict | None]]:
+        """Collision-free starts for one arm, as (configuration, cells to keep), each made only when the ones before
+        it failed: up to `seeds_tried` collision-free samples among `seed_checks` spread over those in the target
+        cells, nearest the cells' centres first (plain, then keeping the cells), then the two samples nearest the
+        targets where nearer than the solution (it stopped in a local minimum). A sample takes the other joints
+        from the first of `bases` (the solution, then the warm start: collision rows may have moved the other arm
+        or the head into the way) where it does not collide. Colliding samples are passed over: on g1, pushing one
+        out of collision under the cell rows cost 19 ms a time and found no reachable cell pair that a free sample
+        did not."""
+        seeds = self.seeds[side]
+        idx = seeds.joints
+        col = self.collision
+        distinct = [b for k, b in enumerate(bases) if not any(np.array_equal(b, a) for a in bases[:k])]
+        qs, _ = seeds.configurations()
+
+        def placed(sample: np.ndarray) -> tuple[np.ndarray, bool]:
+            for base in distinct:
+                start = base.copy()
+                start[idx] = sample
+                if col is None or not col.collides(self.robot.full_q(start)):
+                    return start, False
+            return start, True
+
+        kept = {p: cells[p] for p in seeds.parts}
+        tried = 0
+        for i in seeds.in_cells(cells, self.seed_checks):
+            start, hit = placed(qs[i])
+            if not hit:
+                yield start, None
+                yield start, kept
+                tried += 1
+                if tried >= self.seeds_tried:
+                    break
+        dirs = Configuration(self.robot, bases[0], self.buffers[0], derivatives=False).body_directions(seeds.parts)
+        current = sum(2.0 - 2.0 * float(d @ cells[p].vector()) for p, d in zip(seeds.parts, dirs))
+        for i in seeds.nearest(cells, current):
+            start, hit = placed(qs[i])
+            if not hit:
+                yield start, None
+
+
+def pose_report(robot: RobotModel, q: np.ndarray, own: Mapping[str, Symbol], data=None) -> dict[str, dict]:
+    """Per part: target cell, the cell re-encoding the robot's segment gives, and the angle to the target's centre
+    (data: Pinocchio data of robot.model to evaluate in, made here when not given)."""
+    parts = list(own)
+    dirs = Configuration(robot, q, data, derivatives=False).body_directions(parts) if parts else np.zeros((0, 3))
+    out = {}
+    for part, d in zip(parts, dirs):
+        sym = own[part]
+        achieved = Symbol.from_vector(d)
+        out[part] = {"target": [sym.direction.value, sym.level.value],
+                     "achieved": [achieved.direction.value, achieved.level.value],
+                     "error_deg": round(angle_deg(d, sym.vector()), 4)}
+    return out
+
+
+def decode(score: Score, robot: RobotModel, *, q0: np.ndarray | None = None, extra_terms: Sequence[Term] = (),
+           extra_constraints: Sequence[Constraint] = (), decoder: Decoder | None = None, **options) -> KeyPoses:
+    """Key poses of a score on a robot: at every time any part reaches a state, one warm-started solve.
+
+    extra_terms, extra_constraints: added to every key pose's solve (e.g. a Gaze, a FrameHalfSpace);
+    decoder: a Decoder to reuse (its seed tables), else one is made with `options` (Decoder's keywords)."""
+    decoder = decoder or Decoder(robot, **options)
+    skipped = sorted(p for p in score.parts if p in SEGMENTS and p not in robot.parts and score.parts[p])
+    if skipped:
+        log.warning("%s has no %s: those columns are skipped", robot.name, ", ".join(skipped))
+    if score.parts.get("torso") and any(e.rotation_deg for e in score.parts["torso"]) and decoder.yaw_index is None:
+        log.warning("%s has no torso yaw joint: torso rotation is skipped", robot.name)
+    q = robot.rest.copy() if q0 is None else np.asarray(q0, dtype=float)
+    times, poses, reports, converged = [], [], [], []
+    for t in score.times():
+        target = targets_at(score, robot.parts, t)
+        sol = decoder.solve(target.directions, q, target.yaw, cells=target.own, extra_terms=extra_terms,
+                            extra_constraints=extra_constraints)
+        q = sol.q
+        times.append(t)
+        poses.append(q.copy())
+        reports.append(pose_report(robot, q, target.own, decoder.buffers[0]))
+        converged.append(sol.converged)
+    not_converged = [f"{t:.2f}" for t, c in zip(times, converged) if not c]
+    if not_converged:
+        log.warning("%s: %d key poses did not converge (at %s s): the best poses found are kept", robot.name,
+                    len(not_converged), ", ".join(not_converged))
+    return KeyPoses(robot=robot.name, joint_names=list(robot.joint_names), times=np.array(times),
+                    q=np.array(poses).reshape(len(times), robot.dof), parts=reports, converged=converged)
+
+
+def error_table(keyposes: KeyPoses) -> str:
+    """Per part: median and worst angle error and how many key poses re-encode to the target cell; then the key
+    poses whose solve did not converge, if any."""
+    stats: dict[str, list[tuple[float, bool]]] = {}
+    for pose in keyposes.parts:
+        for part, info in pose.items():
+            stats.setdefault(part, []).append((float(info["error_deg"]), info["achieved"] == info["target"]))
+    rows = [f"{'part':<16} {'median deg':>10} {'max deg':>8} {'same cell':>10}"]
+    for part, vals in stats.items():
+        err = np.array([v[0] for v in vals])
+        same = sum(v[1] for v in vals)
+        rows.append(f"{part:<16} {np.median(err):>10.2f} {err.max():>8.2f} {same:>5}/{len(vals):<4}")
+    late = [f"{t:.2f}" for t, c in zip(keyposes.times, keyposes.converged) if not c]
+    if late:
+        rows.append(f"not converged: {len(late)} of {len(keyposes.times)} key poses (at {', '.join(late)} s)")
+    return "\n".join(rows)
+

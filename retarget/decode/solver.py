@@ -1,0 +1,271 @@
+"""`solve_pose`: box-bounded trust-region Gauss-Newton over the terms, one QP per step.
+
+With the terms' residuals stacked, each scaled by the square root of its weight, r(q) = [sqrt(w_i) e_i(q)] and
+J(q) = [sqrt(w_i) J_i(q)], the merit is f(q) = |r(q)|^2 and one step solves
+
+    min_dq  |r + J dq|^2 + lambda |dq|^2          (H = J^T J + lambda I, g = J^T r; lambda a small damping)
+    s.t.    max(q_min - q, -radius) <= dq <= min(q_max - q, radius),   G dq <= h (the constraints' rows)
+
+The model's predicted decrease is pred = f - |r + J dq|^2. The step is shortened by backtracking (factor 0.3)
+until the actual decrease f - f(q + a dq) is at least 1e-4 of the model's and every constraint admits the trial
+(a step into collision or out of a kept cell is refused). The radius grows by `growth` after a well-predicted
+step that reached it (1.5 took fewer steps than 2 on the gesture library and the cell pairs) and shrinks to a
+short step. It stops, converged, when the predicted decrease is below tol + rtol f, when no trial is accepted (a
+stationary point at the step's resolution), when a well-predicted full step gains under `settle` times that
+tolerance (5 kept every accuracy figure of the benchmark without the QP that would only confirm it), or after 3
+steps in a row each gaining under `stall` f (a large-residual tail where Gauss-Newton creeps). After max_iter
+steps it stops unconverged. Where the linearised rows cannot all be met (an iterate already inside a collision
+margin), the step asks only for no worsening (h clipped at 0).
+
+The QP is handed to daqp directly (qpsolvers' conversions cost more than these small QPs), any other installed
+solver through qpsolvers.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import daqp
+import numpy as np
+import pinocchio as pin
+import qpsolvers
+
+from ..errors import RetargetError
+from ..robot import RobotModel
+from .configuration import Configuration
+from .constraints import ConfigurationLimits, Constraint
+from .terms import Term
+
+log = logging.getLogger(__name__)
+
+# Preferred QP solvers, fastest first as measured on the decoder's QPs (g1, 15 variables, bounds; see
+# problems/decode_bench.py): daqp, quadprog, proxqp, clarabel, osqp. The first installed wins.
+SOLVER_PREFERENCE = ("daqp", "quadprog", "proxqp", "clarabel", "osqp")
+_NO_ROW = -1e30   # daqp's lower bound of a one-sided row
+FEASIBILITY_TOL = 1e-6   # a constraint violated by less than this counts as met
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """The Gauss-Newton loop's parameters (see the module docstring)."""
+
+    solver: str | None = None       # QP solver name; None = the preferred installed one
+    damping: float = 1e-4           # lambda
+    max_iter: int = 100
+    tol: float = 2e-5
+    rtol: float = 1e-6
+    stall: float = 1e-4
+    settle: float = 5.0
+    trust_radius: float = 0.6       # rad, the first step's radius
+    growth: float = 1.5
+
+
+@dataclass
+class Solution:
+    """One solve: q over the robot's joint_names, whether it converged, the steps taken, and the stacked weighted
+    residual r at q (the merit is cost = |r|^2)."""
+
+    q: np.ndarray
+    converged: bool
+    iterations: int
+    residual: np.ndarray
+
+    @property
+    def cost(self) -> float:
+        """|r|^2, the merit that was minimised."""
+        return float(self.residual @ self.residual)
+
+
+def default_solver() -> str:
+    """The preferred QP solver among those installed (SOLVER_PREFERENCE order, measured)."""
+    for name in SOLVER_PREFERENCE:
+        if name in qpsolvers.available_solvers:
+            return name
+    raise RetargetError("no QP solver installed for qpsolvers (pip install osqp)")
+
+
+def checked_solver(name: str | None) -> str:
+    """A QP solver name that is installed (the preferred one for None), or a clear error."""
+    name = name or default_solver()
+    if name not in qpsolvers.available_solvers:
+        raise RetargetError(f"QP solver '{name}' is not installed (installed: {', '.join(qpsolvers.available_solvers)})")
+    return name
+
+
+def solve_qp(H: np.ndarray, g: np.ndarray, G: np.ndarray | None, h: np.ndarray | None, lb: np.ndarray,
+             ub: np.ndarray, solver: str) -> np.ndarray | None:
+    """argmin 1/2 x^T H x + g^T x with G x <= h and lb <= x <= ub; None where the solver finds no solution."""
+    if solver == "daqp":
+        n = len(g)
+        A, upper, lower = (np.zeros((0, n)), ub, lb) if G is None else (
+            G, np.concatenate([ub, h]), np.concatenate([lb, np.full(len(h), _NO_ROW)]))
+        x, _, exitflag, _ = daqp.solve(H, g, A, upper, lower, np.zeros(len(upper), dtype=np.intc))
+        return x if exitflag > 0 else None
+    try:
+        return qpsolvers.solve_qp(H, g, G, h, lb=lb, ub=ub, solver=solver)
+    except (qpsolvers.SolverError, qpsolvers.ProblemError, ValueError, ArithmeticError) as exc:
+        log.debug("QP solver %s failed: %s", solver, exc)
+        return None
+
+
+class _Stack:
+    """The terms' residuals and Jacobians stacked, each scaled by sqrt(weight): r = [sqrt(w_i) e_i], J likewise.
+
+    Terms linear in q (`Term.linear()` gives e = A q - b: Posture, TorsoYaw) are stacked once per solve, after
+    the others: their residual rows are one product A q - b, their Jacobian rows A are written once into the
+    stacked Jacobian (one array, made on first use)."""
+
+    def __init__(self, terms: Sequence[Term]) -> None:
+        forms = [(t, t.linear()) for t in terms]
+        self.terms = [(float(np.sqrt(t.weight)), t) for t, form in forms if form is None]
+        linear = [(float(np.sqrt(t.weight)), form) for t, form in forms if form is not None]
+        self.A = np.vstack([s * A for s, (A, _) in linear]) if linear else None
+        self.b = np.concatenate([s * b for s, (_, b) in linear]) if linear else None
+        self._jac: np.ndarray | None = None
+        self._blocks: list[slice] = []
+
+    def residual(self, config: Configuration) -> np.ndarray:
+        """r = [sqrt(w_i) e_i], the linear terms last."""
+        parts = [t.residual(config) if s == 1.0 else s * t.residual(config) for s, t in self.terms]
+        if self.A is not None:
+            parts.append(self.A @ config.q - self.b)
+        return np.concatenate(parts)
+
+    def jacobian(self, config: Configuration) -> np.ndarray:
+        """J = [sqrt(w_i) J_i], rows as in residual (the same array each call: valid until the next call)."""
+        if self._jac is None:
+            sizes = [len(t.residual(config)) for _, t in self.terms]
+            ends = np.cumsum([0, *sizes])
+            self._blocks = [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])]
+            rows = int(ends[-1]) + (0 if self.A is None else len(self.A))
+            self._jac = np.empty((rows, config.robot.dof))
+            if self.A is not None:
+                self._jac[int(ends[-1]):] = self.A
+        for (s, t), rows in zip(self.terms, self._blocks):
+            np.multiply(t.jacobian(config), s, out=self._jac[rows])
+        return self._jac
+
+
+def _overriding(constraints: Sequence[Constraint], method: str) -> list[Constraint]:
+    """The constraints whose class overrides one of Constraint's methods (the others have nothing to say)."""
+    return [c for c in constraints if getattr(type(c), method) is not getattr(Constraint, method)]
+
+
+def _rows(constraints: Sequence[Constraint], config: Configuration) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Every constraint's rows at config, stacked (None when none is active)."""
+    got = [rows for c in constraints if (rows := c.rows(config)) is not None]
+    if not got:
+        return None, None
+    return np.vstack([G for G, _ in got]), np.concatenate([h for _, h in got])
+
+
+def _outside(constraints: Sequence[Constraint], config: Configuration) -> float:
+    """How far a configuration is outside the constraints' promises, beyond FEASIBILITY_TOL (0 inside)."""
+    return sum(max(0.0, c.violation(config) - FEASIBILITY_TOL) for c in constraints)
+
+
+def _box(constraints: Sequence[Constraint], config: Configuration, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The tightest of the trust radius and every constraint's bounds on dq."""
+    lb, ub = -radius, radius
+    for c in constraints:
+        low, high = c.bounds(config)
+        lb, ub = np.maximum(lb, low), np.minimum(ub, high)
+    return lb, ub
+
+
+def solve_pose(robot: RobotModel, terms: Sequence[Term], constraints: Sequence[Constraint] = (),
+               q0: np.ndarray | None = None, *, options: SolverOptions = SolverOptions(),
+               buffers: tuple[pin.Data, pin.Data] | None = None) -> Solution:
+    """Minimise the weighted terms from q0 (default: rest) under the robot's position limits and the constraints.
+
+    Every iterate is inside the limits (a ConfigurationLimits among the constraints replaces the robot's own).
+    `buffers`: two Pinocchio data objects of robot.model to evaluate in (made here when not given; a caller
+    solving many poses passes its own, since making them costs more than an evaluation)."""
+    limits = next((c for c in constraints if isinstance(c, ConfigurationLimits)), None)
+    if limits is None:
+        limits = ConfigurationLimits(robot.limits)
+        constraints = [limits, *constraints]
+    solver = checked_solver(options.solver)
+    rowed, boxed, checking, violable = (_overriding(constraints, m) for m in ("rows", "bounds", "admits", "violation"))
+    current_data, spare = buffers if buffers is not None else (robot.model.createData(), robot.model.createData())
+    stack = _Stack(terms)
+    o = options
+    q = limits.clip(np.asarray(robot.rest if q0 is None else q0, dtype=float))
+    config = Configuration(robot, q, current_data)
+    res = stack.residual(config)
+    jac = stack.jacobian(config)
+    G, h = _rows(rowed, config)
+    f = float(res @ res)
+    damping = o.damping * np.eye(robot.dof)
+    radius = o.trust_radius
+    debug = log.isEnabledFor(logging.DEBUG)
+    converged = False
+    stalled = 0
+    it = 0
+    violation = _outside(violable, config)
+    for it in range(1, o.max_iter + 1):
+        H = jac.T @ jac + damping
+        g = jac.T @ res
+        lb, ub = _box(boxed, config, radius)
+        dq = solve_qp(H, g, G, h, lb, ub, solver)
+        if dq is None and G is not None:   # linearised rows out of reach: ask only for no worsening
+            dq = solve_qp(H, g, G, np.maximum(h, 0.0), lb, ub, solver)
+        if dq is None:
+            radius *= 0.25
+            if radius < 1e-9:
+                break
+            continue
+        lin = res + jac @ dq
+        pred = f - float(lin @ lin)
+        step = float(np.abs(dq).max()) if len(dq) else 0.0
+        if step < 1e-10 or (not violation and pred <= o.tol + o.rtol * f):
+            converged = not violation
+            break
+        # backtrack along the step (kinematics only) until the actual decrease matches the model's
+        alpha, model, trial = 1.0, pred, None
+        while alpha * step > 1e-9:
+            trial = Configuration(robot, limits.clip(q + alpha * dq), spare)
+            res_new = stack.residual(trial)
+            f_new = float(res_new @ res_new)
+            rho = (f - f_new) / max(model, 1e-300)
+            if violation:   # restoring feasibility: less violation, or as little and a lower cost
+                less = _outside(violable, trial)
+                ok = less < violation - 1e-12 or (less <= violation and rho > 1e-4)
+            else:
+                ok = rho > 1e-4
+            if ok and checking and not all(c.admits(trial, config) for c in checking):
+                ok = False   # the step broke a constraint (into collision, out of a kept cell, ...)
+            if debug:
+                log.debug("iteration %d: cost %.3e, predicted %.3e, ratio %.3f, violation %.2e, step %.3e, "
+                          "radius %.3e", it, f, pred, rho, violation, alpha * step, radius)
+            if ok:
+                break
+            trial = None
+            alpha *= 0.3
+            lin = res + alpha * (jac @ dq)
+            model = f - float(lin @ lin)
+        if trial is None:   # no shortening of the step is accepted: stationary at this resolution
+            converged = not violation
+            break
+        stalled = stalled + 1 if f - f_new < o.stall * f and not violation else 0
+        done = (not violation and alpha == 1.0 and 0.5 < rho < 2.0
+                and f - f_new <= o.settle * (o.tol + o.rtol * f))
+        spare = config.data
+        config, q, res, f = trial, trial.q, res_new, f_new
+        if violation:
+            violation = less
+        if done:
+            converged = True
+            break
+        jac = stack.jacobian(config)
+        G, h = _rows(rowed, config)
+        if stalled >= 3:
+            converged = True
+            break
+        if alpha == 1.0 and rho > 0.75 and step > 0.9 * radius:
+            radius = min(o.growth * radius, np.pi)
+        elif alpha < 1.0 or rho < 0.25:
+            radius = max(alpha * step, 1e-3)
+    return Solution(q=q, converged=converged, iterations=it, residual=res)

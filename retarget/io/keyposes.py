@@ -1,0 +1,59 @@
+"""KEYPOSES.json, the decoder's key poses as a file (the layout `retarget decode -o` writes):
+
+    {"robot": "g1", "joint_names": [...],
+     "keyposes": [{"time": 0.5, "q": [...radians...], "converged": true,
+                   "parts": {"left_forearm": {"target": ["left", "high"], "achieved": ["left", "high"],
+                                              "error_deg": 1.2}, ...}}, ...]}
+
+`converged` is false for a key pose whose solve ended at the iteration limit; files without it (written before
+it was recorded) read as converged.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..decode.keyposes import KeyPoses
+from ..errors import InputError
+from .atomic import atomic_write_text
+from .text import read_json
+
+
+def keyposes_json(keyposes: KeyPoses) -> str:
+    """KEYPOSES.json text."""
+    return json.dumps({
+        "robot": keyposes.robot, "joint_names": keyposes.joint_names,
+        "keyposes": [{"time": float(t), "q": [float(v) for v in q], "converged": bool(c), "parts": p}
+                     for t, q, p, c in zip(keyposes.times, keyposes.q, keyposes.parts, keyposes.converged)],
+    }, indent=1)
+
+
+def write_keyposes(keyposes: KeyPoses, path: str | Path) -> None:
+    """Write KEYPOSES.json atomically."""
+    atomic_write_text(path, keyposes_json(keyposes))
+
+
+def read_keyposes(path: str | Path) -> KeyPoses:
+    """Read KEYPOSES.json, with a clear error naming the field that is wrong."""
+    data = read_json(path)
+    try:
+        names = [str(n) for n in data["joint_names"]]
+        poses = data["keyposes"]
+        times = [float(p["time"]) for p in poses]
+        q = [[float(v) for v in p["q"]] for p in poses]
+        parts = [dict(p.get("parts", {})) for p in poses]
+        converged = [p.get("converged", True) for p in poses]
+        robot = str(data["robot"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"not a key-poses file (bad or missing {exc})", path=path) from None
+    if any(len(row) != len(names) for row in q):
+        raise InputError(f"every q must have {len(names)} values", path=path, field="keyposes.q")
+    if not all(isinstance(c, bool) for c in converged):
+        raise InputError("must be true or false", path=path, field="keyposes.converged")
+    if not np.all(np.isfinite(q)) or np.any(np.diff(times) < 0):
+        raise InputError("q must be finite and times increasing", path=path, field="keyposes")
+    return KeyPoses(robot=robot, joint_names=names, times=np.array(times), q=np.array(q).reshape(len(times), len(names)),
+                    parts=parts, converged=converged)

@@ -1,0 +1,98 @@
+"""Trajectory files: CSV (positions) and .npz (positions, velocities, accelerations), the planner's output.
+
+CSV: a header `time,<joint>,...`, then one row per sample, seconds and radians, each value written exactly
+(`repr`), so a sample planned at a limit reads back inside it. .npz: one compressed NumPy archive, no pickles,
+with `joint_names` [n] str, `times` [N], `q`, `dq`, `ddq` [N, n]. Reading checks what the streamer relies on
+(distinct joints, at least one sample, finite values, increasing times), with errors naming the file and the
+line (CSV) or sample (.npz). Writing is atomic. The suffix picks the format: `.npz`, anything else CSV.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..plan import Trajectory
+from .atomic import atomic_open, atomic_write_text
+from .text import finite_number, read_text
+
+SUFFIXES = (".csv", ".npz")
+
+
+def to_csv(traj: Trajectory) -> str:
+    """CSV text: header `time,<joint>...`, one row per sample, seconds and radians."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["time", *traj.joint_names])
+    for t, q in zip(traj.times, traj.q):
+        writer.writerow([f"{t:.6f}", *(repr(float(v)) for v in q)])  # exact: a sample at a limit stays inside
+    return out.getvalue()
+
+
+def write_trajectory(traj: Trajectory, path: str | Path) -> None:
+    """Save as .npz (positions, velocities, accelerations) or otherwise CSV (positions), atomically."""
+    path = Path(path)
+    if path.suffix.lower() == ".npz":
+        with atomic_open(path, "wb") as handle:
+            np.savez_compressed(handle, joint_names=np.array(traj.joint_names), times=traj.times,
+                                q=traj.q, dq=traj.dq, ddq=traj.ddq)
+    else:
+        atomic_write_text(path, to_csv(traj))
+
+
+def read_trajectory(path: str | Path) -> Trajectory:
+    """Load a trajectory CSV or .npz, with errors naming the file and line (CSV) or array (.npz)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("no such file", path=path)
+    if path.suffix.lower() == ".npz":
+        return _read_npz(path)
+    rows = list(csv.reader(read_text(path).splitlines()))
+    if not rows or not rows[0] or rows[0][0] != "time" or len(rows[0]) < 2:
+        raise InputError("expected a header 'time,<joint>,...'", path=path, line=1)
+    names = rows[0][1:]
+    values = []
+    for number, row in enumerate(rows[1:], start=2):
+        if len(row) != len(names) + 1:
+            raise InputError(f"expected {len(names) + 1} fields, got {len(row)}", path=path, line=number)
+        values.append([finite_number(v, path, number) for v in row])
+    data = np.array(values, dtype=float).reshape(-1, len(names) + 1)
+    _check_samples(path, names, data[:, 0], data[:, 1:], first_line=2)
+    return Trajectory(names, data[:, 0], data[:, 1:])
+
+
+def _read_npz(path: Path) -> Trajectory:
+    """A trajectory .npz written by `write_trajectory`."""
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            names, times, q = [str(n) for n in d["joint_names"]], d["times"], d["q"]
+            dq, ddq = d["dq"], d["ddq"]
+    except (OSError, KeyError, ValueError) as exc:
+        raise InputError(f"not a trajectory file ({exc})", path=path) from None
+    if times.ndim != 1 or q.shape != (len(times), len(names)) or dq.shape != q.shape or ddq.shape != q.shape:
+        raise InputError(f"arrays do not fit {len(names)} joints x {len(times)} samples", path=path, field="q")
+    _check_samples(path, names, times, np.column_stack([q, dq, ddq]), first_line=None)
+    return Trajectory(names, times, q, dq, ddq)
+
+
+def _check_samples(path: Path, names: list[str], times: np.ndarray, values: np.ndarray,
+                   first_line: int | None) -> None:
+    """Distinct joint names, at least one sample, finite values, increasing times (CSV: naming the line)."""
+    def where(row: int) -> dict:
+        return {"line": first_line + row} if first_line is not None else {"field": f"sample {row}"}
+
+    if len(set(names)) != len(names):
+        duplicate = next(n for n in names if names.count(n) > 1)
+        raise InputError(f"joint '{duplicate}' appears twice", path=path, **({"line": 1} if first_line else {}))
+    if len(times) == 0:
+        raise InputError("no samples", path=path)
+    finite = np.isfinite(times) & np.all(np.isfinite(values), axis=1)
+    if not finite.all():
+        raise InputError("NaN or infinite value", path=path, **where(int(np.argmin(finite))))
+    steps = np.diff(times) <= 0
+    if steps.any():
+        raise InputError("times must increase", path=path, **where(int(np.argmax(steps)) + 1))
