@@ -87,7 +87,7 @@ def _add_encode(sub) -> None:
 def _joint_map(path: str) -> dict[str, str]:
     """Read a --joint-map file: a JSON object of rig joint name -> canonical joint name."""
     from .errors import InputError
-    from .io.text import read_json
+    from .files import read_json
 
     data = read_json(path)
     if not isinstance(data, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()):

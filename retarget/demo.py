@@ -43,7 +43,7 @@ def run(out: Path, robots: tuple[str, ...] = DEMO_ROBOTS, stream: bool = True, s
     from . import pipeline
     from .decode import error_table
     from .io import kinect_csv, write_score
-    from .io.atomic import atomic_write_text
+    from .files import atomic_write_text
     from .io.keyposes import write_keyposes
     from .io.trajectory import write_trajectory
     from .render.score_svg import score_svg

@@ -125,6 +125,26 @@ def _centres() -> np.ndarray:
     return rows
 
 
+def in_cells(vectors: np.ndarray, symbols: list[Symbol]) -> np.ndarray:
+    """Whether each of [N, 3] body-frame directions lies in its symbol's cell: every half-space of the cell
+    (cell_halfspaces, not inset) holds. The same verdict as binning (cell_ids) but for directions exactly on an
+    edge, at a few dot products instead of the trigonometry of the bins."""
+    normals, offsets, owner, starts = _stacked_halfspaces(tuple(symbols))
+    v = np.asarray(vectors, dtype=float)
+    holds = np.einsum("ij,ij->i", normals, v[owner]) >= offsets * np.linalg.norm(v, axis=1)[owner] - 1e-12
+    return np.logical_and.reduceat(holds, starts)
+
+
+@lru_cache(maxsize=1024)
+def _stacked_halfspaces(symbols: tuple[Symbol, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The un-inset half-spaces of several cells in one array: normals [R, 3], offsets [R], the index of the
+    direction each row tests, and where each cell's rows start."""
+    spaces = [cell_halfspaces(s, 0.0) for s in symbols]
+    owner = np.concatenate([np.full(len(o), i) for i, (_, o) in enumerate(spaces)])
+    starts = np.cumsum([0] + [len(o) for _, o in spaces[:-1]])
+    return np.vstack([n for n, _ in spaces]), np.concatenate([o for _, o in spaces]), owner, starts
+
+
 def cell_halfspaces(symbol: Symbol, inset_deg: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Body-frame half-spaces n . v >= c whose intersection on the unit sphere is the symbol's cell, inset by
     `inset_deg` (a point on the inset boundary still bins into the cell).

@@ -23,9 +23,9 @@ import numpy as np
 from .decode import KeyPoses, decode
 from .dictionary import MotionDictionary
 from .errors import InputError
+from .files import read_json, read_text, read_toml
 from .io import read_capture, read_score
 from .io.keyposes import read_keyposes
-from .io.text import read_json, read_text, read_toml
 from .io.trajectory import read_trajectory
 from .limits import JointLimits
 from .motion import Motion

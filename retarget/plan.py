@@ -12,10 +12,11 @@ from typing import Callable, Mapping, Protocol
 import numpy as np
 import ruckig
 
-from .decode import Decoder, KeyPoses
+from .decode import Decoder
 from .errors import InputError, RetargetError
 from .limits import JointLimits
 from .notation import Symbol
+from .poses import KeyPoses, Trajectory
 from .robot import RobotModel
 from .tasks import tie_to_neighbours
 
@@ -23,30 +24,6 @@ logger = logging.getLogger(__name__)
 
 
 MAX_RATE_HZ = 10000.0  # beyond any servo bus; keeps a typo from allocating gigabytes
-
-
-@dataclass
-class Trajectory:
-    """Samples of a joint trajectory: times [N] s, q/dq/ddq [N, n] over joint_names (rad, rad/s, rad/s^2)."""
-
-    joint_names: list[str]
-    times: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray | None = None
-    ddq: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        self.times = np.asarray(self.times, dtype=float)
-        self.q = np.asarray(self.q, dtype=float)
-        if self.dq is None:
-            self.dq = np.gradient(self.q, self.times, axis=0) if len(self.times) > 1 else np.zeros_like(self.q)
-        if self.ddq is None:
-            self.ddq = np.gradient(self.dq, self.times, axis=0) if len(self.times) > 1 else np.zeros_like(self.q)
-        self.dq = np.asarray(self.dq, dtype=float)
-        self.ddq = np.asarray(self.ddq, dtype=float)
-
-    # Deprecated: trajectory files live in retarget.io.trajectory. These delegate until their callers use
-    # write_trajectory / read_trajectory; then they go, and plan knows no file format.
 
 
 METHODS = ("ruckig", "linear", "cubic")

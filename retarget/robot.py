@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import InputError, RetargetError
-from .io.text import read_toml
+from .files import read_toml
 from .limits import JointLimits, from_tables
 from .notation import SEGMENTS
 from .servo.config import ServoMap, parse_servo_map
@@ -212,6 +212,18 @@ class RobotModel:
         rank = {pin.FrameType.BODY: 0, pin.FrameType.OP_FRAME: 1, pin.FrameType.FIXED_JOINT: 2}
         return min(ids, key=lambda i: rank.get(self.model.frames[i].type, 3))
 
+    def joints_moving_from_chest(self, frame_id: int) -> set[int]:
+        """Joint ids that move a frame relative to the chest (the body frame): its supports not the chest's."""
+        return set(self.supporting_joints(frame_id)) - set(self.supporting_joints(self.body_frame))
+
+    def frame_id(self, name: str, what: str = "frame") -> int:
+        """Index of a frame by name (a link's body frame before a joint frame of the same name); a RetargetError
+        naming a few of the frames that exist where there is none."""
+        if not self.model.existFrame(name):
+            names = [f.name for f in self.model.frames][1:9]
+            raise RetargetError(f"{what} '{name}' is not in {self.name} (frames: {', '.join(names)}, ...)")
+        return self._frame_id(name, str(self.source), what)
+
     def _check_joint(self, name: str, where: str, field: str) -> str:
         """A movable one-DOF joint of the model, or an error naming the field."""
         if not self.model.existJointName(name):
@@ -233,16 +245,16 @@ class RobotModel:
             raise InputError("forward and left must be orthogonal", path=where, field="left")
         return np.column_stack([f, lft, np.cross(f, lft)])
 
-    def _supporting_joints(self, frame_id: int) -> list[int]:
+    def supporting_joints(self, frame_id: int) -> list[int]:
         """Joint ids from the root to a frame's parent joint."""
         return [j for j in self.model.supports[self.model.frames[frame_id].parentJoint] if j > 0]
 
     def _default_joints(self) -> list[str]:
         """Joints that move some part relative to the chest, plus the torso yaw joint."""
-        body = set(self._supporting_joints(self.body_frame))
+        body = set(self.supporting_joints(self.body_frame))
         chosen: list[int] = []
         for a, b in self.part_frames.values():
-            for j in self._supporting_joints(a) + self._supporting_joints(b):
+            for j in self.supporting_joints(a) + self.supporting_joints(b):
                 if j not in body and j not in chosen and self.model.nqs[j] == 1:
                     chosen.append(j)
         if self.torso_yaw is not None and self.model.existJointName(self.torso_yaw):

@@ -297,7 +297,7 @@ def test_extra_terms_and_constraints_name_what_is_wrong():
     r = robot("g1")
     with pytest.raises(RetargetError, match="has no head part"):
         Gaze(r, np.zeros(3))
-    with pytest.raises(RetargetError, match="frame 'no_such_link' is not in g1"):
+    with pytest.raises(RetargetError, match="half-space frame .no_such_link. is not in g1"):
         FrameHalfSpace(r, "no_such_link", (1, 0, 0), 0.1)
     with pytest.raises(RetargetError, match="has no part head"):
         SegmentDirections(r, {"head": np.array([1.0, 0.0, 0.0])})

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import retarget.io.text
+import retarget.files
 import retarget.servo.config
 from retarget import pipeline
 from retarget.cli import main
@@ -138,7 +138,7 @@ def test_one_dry_run_reads_the_robot_toml_once(tmp_path, capsys, monkeypatch, gi
     else:
         source = tmp_path / "t.csv"
         write_trajectory(Trajectory(["head_yaw", "torso_yaw"], [0.0, 0.1, 0.2], np.zeros((3, 2))), source)
-    reads = counting(monkeypatch, retarget.io.text.read_toml)
+    reads = counting(monkeypatch, retarget.files.read_toml)
     parses = counting(monkeypatch, retarget.servo.config.parse_servo_map)
     assert main(["stream", str(source), "--robot", "gesturebot", "--dry-run"]) == 0
     assert "dry run: dynamixel2 at 1000000 baud, 12 servos" in capsys.readouterr().out

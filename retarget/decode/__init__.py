@@ -11,11 +11,11 @@ Gauss-Newton over QPs). decoder.py builds the terms of a score's key times and r
                                                       axis=(1, 0, 0), weight=0.5)])
 """
 
+from ..poses import KeyPoses
 from .collision import SelfCollision
 from .configuration import Configuration
 from .constraints import ConfigurationLimits, Constraint, FrameHalfSpace, KeepCells
 from .decoder import Decoder, decode, error_table, pose_report
-from .keyposes import KeyPoses
 from .solver import SOLVER_PREFERENCE, Solution, SolverOptions, default_solver, solve_pose, solve_qp
 from .terms import Gaze, Posture, SegmentDirections, Term, TorsoYaw
 

@@ -15,6 +15,8 @@ pairs worth an exact distance.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import coal
 import numpy as np
 import pinocchio as pin
@@ -25,6 +27,17 @@ from .constraints import Constraint
 
 _DIST_REQUEST = coal.DistanceRequest()
 _TOUCH = 1e-6  # security margin of the collision verdict: pairs closer than this (1 um) count as colliding
+
+
+class Near(NamedTuple):
+    """A checked pair within reach: its index in SelfCollision.pairs, signed distance (m), witness points on each
+    object and the unit normal from object 1 to object 2 (coal's)."""
+
+    pair: int
+    distance: float
+    point1: np.ndarray
+    point2: np.ndarray
+    normal: np.ndarray
 
 
 class SelfCollision(Constraint):
@@ -71,15 +84,15 @@ class SelfCollision(Constraint):
         """Geometry indices of each arm, and of the body: the links carrying the chest (torso, pelvis) and the head."""
         r = self.robot
         m = r.model
-        body = set(m.supports[m.frames[r.body_frame].parentJoint])
+        body = set(r.supporting_joints(r.body_frame)) | {0}
         roots, head = {}, set()
         for side in ("left", "right"):
-            joints = [j for part, (fa, fb) in r.part_frames.items() if part.startswith(side)
-                      for j in m.supports[m.frames[fb].parentJoint] if j not in body]
+            joints = set().union(*(r.joints_moving_from_chest(fb) for part, (_, fb) in r.part_frames.items()
+                                   if part.startswith(side)))
             if joints:
                 roots[side] = min(joints)
         if "head" in r.part_frames:
-            head = {j for j in m.supports[m.frames[r.part_frames["head"][1]].parentJoint] if j not in body}
+            head = r.joints_moving_from_chest(r.part_frames["head"][1])
         groups = {"left": [], "right": [], "body": []}
         for i, obj in enumerate(self.geom_model.geometryObjects):
             support = set(m.supports[obj.parentJoint])
@@ -106,17 +119,24 @@ class SelfCollision(Constraint):
         pin.forwardKinematics(self.robot.model, self.data, q_full)
         return self.data
 
-    def _near(self, data: pin.Data, within: float) -> list[tuple[int, object]]:
-        """(pair index, exact distance result) of the pairs closer than `within` (coal's margin test first)."""
+    def _near(self, data: pin.Data, within: float) -> list[Near]:
+        """The pairs closer than `within` (coal's margin test first), with their exact distances.
+
+        Copied out: coal's results live in the geometry data, which the next query overwrites."""
         if not self.pairs:
             return []
         gd = self._placed(data, within)
         pin.computeCollisions(self.geom_model, gd, False)
-        return [(k, pin.computeDistance(self.geom_model, gd, k))
-                for k, res in enumerate(gd.collisionResults) if res.isCollision()]
+        near = []
+        for k, hit in enumerate(gd.collisionResults):
+            if hit.isCollision():
+                res = pin.computeDistance(self.geom_model, gd, k)
+                near.append(Near(k, float(res.min_distance), np.array(res.getNearestPoint1()),
+                                 np.array(res.getNearestPoint2()), np.array(res.normal)))
+        return near
 
-    def closest(self, config: Configuration) -> list[tuple[int, object]]:
-        """The pairs within `activation` at an evaluated configuration and their distance results (kept there)."""
+    def closest(self, config: Configuration) -> list[Near]:
+        """The pairs within `activation` at an evaluated configuration (kept there)."""
         got = config.cache.get(self)
         if got is None:
             got = config.cache[self] = self._near(config.data, self.activation)
@@ -124,7 +144,7 @@ class SelfCollision(Constraint):
 
     def min_distance_at(self, config: Configuration) -> float:
         """Smallest signed distance over the pairs within activation (inf when none is that close)."""
-        return min((res.min_distance for _, res in self.closest(config)), default=float("inf"))
+        return min((n.distance for n in self.closest(config)), default=float("inf"))
 
     def collides(self, q_full: np.ndarray) -> bool:
         """Whether some checked pair touches (closer than 1 um): coal's broad phase (bounding boxes first) with its
@@ -142,27 +162,27 @@ class SelfCollision(Constraint):
         """Smallest signed distance over the checked pairs closer than `within` (default: activation; metres,
         negative = penetration; inf when none is that close)."""
         near = self._near(self._bare(q_full), self.activation if within is None else within)
-        return min((res.min_distance for _, res in near), default=float("inf"))
+        return min((n.distance for n in near), default=float("inf"))
 
     def distances(self, q_full: np.ndarray, within: float) -> dict[int, float]:
         """Pair index -> signed distance of the pairs closer than `within` at a full configuration."""
-        return {k: res.min_distance for k, res in self._near(self._bare(q_full), within)}
+        return {n.pair: n.distance for n in self._near(self._bare(q_full), within)}
 
     def rows(self, config: Configuration) -> tuple[np.ndarray, np.ndarray] | None:
         """G dq <= h meaning d_i + grad d_i . dq >= margin for every pair closer than activation (pair order)."""
-        close = [(k, res) for k, res in self.closest(config) if res.min_distance < self.activation]
+        close = [n for n in self.closest(config) if n.distance < self.activation]
         if not close:
             return None
-        dist = np.array([res.min_distance for _, res in close])
-        p1 = np.array([res.getNearestPoint1() for _, res in close])
-        p2 = np.array([res.getNearestPoint2() for _, res in close])
-        normal = np.array([res.normal for _, res in close])
+        dist = np.array([n.distance for n in close])
+        p1 = np.array([n.point1 for n in close])
+        p2 = np.array([n.point2 for n in close])
+        normal = np.array([n.normal for n in close])
         # apart: the unit vector between the witness points (object 1 to object 2); touching: coal's normal
         gap = p2 - p1
         apart = dist > 1e-9
         normal[apart] = gap[apart] / np.linalg.norm(gap[apart], axis=1, keepdims=True)
-        j1 = [self.joint_of[self.pairs[k][0]] for k, _ in close]
-        j2 = [self.joint_of[self.pairs[k][1]] for k, _ in close]
+        j1 = [self.joint_of[self.pairs[n.pair][0]] for n in close]
+        j2 = [self.joint_of[self.pairs[n.pair][1]] for n in close]
         joints = sorted(set(j1) | set(j2))
         slot = {j: i for i, j in enumerate(joints)}
         jac = np.array([config.joint_jacobian(j) for j in joints])

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import RetargetError
-from ..notation import Symbol, cell_halfspaces, cell_ids, symbol_cell_id
+from ..notation import Symbol, cell_halfspaces, in_cells
 from ..robot import RobotModel
 from .configuration import Configuration, cross_rows
 
@@ -80,7 +80,7 @@ class KeepCells(Constraint):
             raise RetargetError(f"{robot.name} has no part {', '.join(unknown)}")
         self.robot = robot
         self.parts = list(cells)
-        self.ids = np.array([symbol_cell_id(s) for s in cells.values()])
+        self.cells = list(cells.values())
         self.halfspaces = [cell_halfspaces(s, inset_deg) for s in cells.values()]
 
     def rows(self, config: Configuration) -> tuple[np.ndarray, np.ndarray] | None:
@@ -110,7 +110,7 @@ class KeepCells(Constraint):
 
     def admits(self, trial: Configuration, current: Configuration) -> bool:
         """Every kept part bins into its cell at the trial configuration."""
-        return bool(np.all(cell_ids(trial.body_directions(self.parts)) == self.ids))
+        return bool(np.all(in_cells(trial.body_directions(self.parts), self.cells)))
 
 
 class FrameHalfSpace(Constraint):
@@ -128,10 +128,9 @@ class FrameHalfSpace(Constraint):
 
     def __init__(self, robot: RobotModel, frame: str, normal, offset: float, *, relative_to: str | None = None,
                  activation: float = 0.3) -> None:
-        from .terms import _frame
         self.robot = robot
-        self.frame = _frame(robot, frame, "half-space")
-        self.reference = None if relative_to is None else _frame(robot, relative_to, "reference")
+        self.frame = robot.frame_id(frame, "half-space frame")
+        self.reference = None if relative_to is None else robot.frame_id(relative_to, "reference frame")
         n = np.asarray(normal, dtype=float).reshape(3)
         if np.linalg.norm(n) < 1e-9:
             raise RetargetError("the half-space needs a non-zero normal")

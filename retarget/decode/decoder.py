@@ -16,13 +16,13 @@ from collections.abc import Iterator, Mapping, Sequence
 
 import numpy as np
 
-from ..notation import SEGMENTS, Score, Symbol, angle_deg, cell_ids, symbol_cell_id
+from ..notation import SEGMENTS, Score, Symbol, angle_deg, in_cells
+from ..poses import KeyPoses
 from ..robot import RobotModel
 from ..tasks import targets_at
 from .collision import SelfCollision
 from .configuration import Configuration
 from .constraints import Constraint, KeepCells
-from .keyposes import KeyPoses
 from .seeds import ArmSeeds, arms
 from .solver import Solution, SolverOptions, checked_solver, solve_pose
 from .terms import Posture, SegmentDirections, Term, TorsoYaw, torso_yaw_sign
@@ -110,8 +110,9 @@ class Decoder:
         named = [(side, p) for side, parts in self.arms.items() for p in parts if p in cells]
         if not named:
             return []
-        got = cell_ids(Configuration(self.robot, q, self.buffers[0], derivatives=False).body_directions([p for _, p in named]))
-        missed = {side for (side, p), g in zip(named, got) if int(g) != symbol_cell_id(cells[p])}
+        config = Configuration(self.robot, q, self.buffers[0], derivatives=False)
+        inside = in_cells(config.body_directions([p for _, p in named]), [cells[p] for _, p in named])
+        missed = {side for (side, _), ok in zip(named, inside) if not ok}
         return [side for side in self.arms if side in missed]
 
     def _reseed(self, side: str, sol: Solution, q0: np.ndarray, terms: list[Term],

@@ -27,11 +27,9 @@ def arms(robot: RobotModel) -> dict[str, list[str]]:
 
 def arm_joints(robot: RobotModel, side: str) -> np.ndarray:
     """Indices in joint_names of the joints moving one side's parts relative to the chest (hand joints included)."""
-    m = robot.model
-    body = set(m.supports[m.frames[robot.body_frame].parentJoint])
-    ids = {j for p, (_, fb) in robot.part_frames.items() if p.startswith(side)
-           for j in m.supports[m.frames[fb].parentJoint] if j not in body}
-    return np.array([i for i, n in enumerate(robot.joint_names) if m.getJointId(n) in ids], dtype=int)
+    ids = set().union(*(robot.joints_moving_from_chest(fb) for p, (_, fb) in robot.part_frames.items()
+                        if p.startswith(side)))
+    return np.array([i for i, n in enumerate(robot.joint_names) if robot.model.getJointId(n) in ids], dtype=int)
 
 
 class ArmSeeds:

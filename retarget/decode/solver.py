@@ -26,6 +26,8 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
+from itertools import accumulate
 
 import daqp
 import numpy as np
@@ -115,7 +117,7 @@ class _Stack:
 
     Terms linear in q (`Term.linear()` gives e = A q - b: Posture, TorsoYaw) are stacked once per solve, after
     the others: their residual rows are one product A q - b, their Jacobian rows A are written once into the
-    stacked Jacobian (one array, made on first use)."""
+    stacked Jacobian (one array, made on first use; the first residual fixes each term's rows)."""
 
     def __init__(self, terms: Sequence[Term]) -> None:
         forms = [(t, t.linear()) for t in terms]
@@ -129,20 +131,22 @@ class _Stack:
     def residual(self, config: Configuration) -> np.ndarray:
         """r = [sqrt(w_i) e_i], the linear terms last."""
         parts = [t.residual(config) if s == 1.0 else s * t.residual(config) for s, t in self.terms]
+        if not self._blocks:   # the first evaluation fixes each term's rows
+            ends = list(accumulate((len(p) for p in parts), initial=0))
+            self._blocks = [slice(a, b) for a, b in zip(ends[:-1], ends[1:])]
         if self.A is not None:
             parts.append(self.A @ config.q - self.b)
-        return np.concatenate(parts)
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
     def jacobian(self, config: Configuration) -> np.ndarray:
         """J = [sqrt(w_i) J_i], rows as in residual (the same array each call: valid until the next call)."""
         if self._jac is None:
-            sizes = [len(t.residual(config)) for _, t in self.terms]
-            ends = np.cumsum([0, *sizes])
-            self._blocks = [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])]
-            rows = int(ends[-1]) + (0 if self.A is None else len(self.A))
-            self._jac = np.empty((rows, config.robot.dof))
+            if not self._blocks:
+                self.residual(config)
+            nonlinear = self._blocks[-1].stop if self._blocks else 0
+            self._jac = np.empty((nonlinear + (0 if self.A is None else len(self.A)), config.robot.dof))
             if self.A is not None:
-                self._jac[int(ends[-1]):] = self.A
+                self._jac[nonlinear:] = self.A
         for (s, t), rows in zip(self.terms, self._blocks):
             np.multiply(t.jacobian(config), s, out=self._jac[rows])
         return self._jac
@@ -150,7 +154,13 @@ class _Stack:
 
 def _overriding(constraints: Sequence[Constraint], method: str) -> list[Constraint]:
     """The constraints whose class overrides one of Constraint's methods (the others have nothing to say)."""
-    return [c for c in constraints if getattr(type(c), method) is not getattr(Constraint, method)]
+    return [c for c in constraints if _overrides(type(c), method)]
+
+
+@lru_cache(maxsize=None)
+def _overrides(kind: type, method: str) -> bool:
+    """Whether a Constraint subclass overrides one of Constraint's methods."""
+    return getattr(kind, method) is not getattr(Constraint, method)
 
 
 def _rows(constraints: Sequence[Constraint], config: Configuration) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -159,6 +169,14 @@ def _rows(constraints: Sequence[Constraint], config: Configuration) -> tuple[np.
     if not got:
         return None, None
     return np.vstack([G for G, _ in got]), np.concatenate([h for _, h in got])
+
+
+@lru_cache(maxsize=64)
+def _damping(n: int, lam: float) -> np.ndarray:
+    """lambda I (shared between solves: read-only)."""
+    out = lam * np.eye(n)
+    out.flags.writeable = False
+    return out
 
 
 def _outside(constraints: Sequence[Constraint], config: Configuration) -> float:
@@ -175,6 +193,77 @@ def _box(constraints: Sequence[Constraint], config: Configuration, radius: float
     return lb, ub
 
 
+@dataclass
+class _Iterate:
+    """An evaluated configuration with its stacked residual, merit and constraint violation."""
+
+    config: Configuration
+    res: np.ndarray
+    cost: float
+    violation: float
+
+
+class _Problem:
+    """One solve's terms and constraints, sorted by what each constraint contributes, and its evaluations."""
+
+    def __init__(self, robot: RobotModel, terms: Sequence[Term], constraints: Sequence[Constraint],
+                 options: SolverOptions) -> None:
+        limits = next((c for c in constraints if isinstance(c, ConfigurationLimits)), None)
+        if limits is None:
+            limits = ConfigurationLimits(robot.limits)
+            constraints = [limits, *constraints]
+        self.robot, self.limits, self.options = robot, limits, options
+        self.solver = checked_solver(options.solver)
+        self.stack = _Stack(terms)
+        self.rowed, self.boxed, self.checking, self.violable = (
+            _overriding(constraints, m) for m in ("rows", "bounds", "admits", "violation"))
+        self.damping = _damping(robot.dof, options.damping)
+        self.debug = log.isEnabledFor(logging.DEBUG)
+
+    def evaluate(self, q: np.ndarray, data: pin.Data) -> _Iterate:
+        """The iterate at q (clipped into the limits), kinematics in `data`."""
+        config = Configuration(self.robot, self.limits.clip(q), data)
+        res = self.stack.residual(config)
+        return _Iterate(config, res, float(res @ res), _outside(self.violable, config) if self.violable else 0.0)
+
+    def step(self, at: _Iterate, jac: np.ndarray, G: np.ndarray | None, h: np.ndarray | None,
+             radius: float) -> np.ndarray | None:
+        """The step's QP (see the module docstring); where its rows cannot all be met, only no worsening."""
+        H = jac.T @ jac + self.damping
+        g = jac.T @ at.res
+        lb, ub = _box(self.boxed, at.config, radius)
+        dq = solve_qp(H, g, G, h, lb, ub, self.solver)
+        if dq is None and G is not None:
+            dq = solve_qp(H, g, G, np.maximum(h, 0.0), lb, ub, self.solver)
+        return dq
+
+    def backtrack(self, at: _Iterate, jac: np.ndarray, dq: np.ndarray, pred: float,
+                  data: pin.Data) -> tuple[_Iterate, float, float] | None:
+        """(trial, alpha, rho): the longest step a dq (a = 1, 0.3, 0.09, ...) whose actual decrease is at least 1e-4
+        of the model's (restoring feasibility: less violation, or as little and cheaper) and that every constraint
+        admits; None when none down to 1e-9 rad is. The trial's kinematics are in `data`."""
+        step = float(np.abs(dq).max())
+        alpha, model = 1.0, pred
+        while alpha * step > 1e-9:
+            trial = self.evaluate(at.config.q + alpha * dq, data)
+            rho = (at.cost - trial.cost) / max(model, 1e-300)
+            if at.violation:
+                ok = trial.violation < at.violation - 1e-12 or (trial.violation <= at.violation and rho > 1e-4)
+            else:
+                ok = rho > 1e-4
+            if ok and self.checking and not all(c.admits(trial.config, at.config) for c in self.checking):
+                ok = False   # the step broke a constraint (into collision, out of a kept cell, ...)
+            if self.debug:
+                log.debug("cost %.3e, predicted %.3e, ratio %.3f, violation %.2e, step %.3e", at.cost, model, rho,
+                          at.violation, alpha * step)
+            if ok:
+                return trial, alpha, rho
+            alpha *= 0.3
+            lin = at.res + alpha * (jac @ dq)
+            model = at.cost - float(lin @ lin)
+        return None
+
+
 def solve_pose(robot: RobotModel, terms: Sequence[Term], constraints: Sequence[Constraint] = (),
                q0: np.ndarray | None = None, *, options: SolverOptions = SolverOptions(),
                buffers: tuple[pin.Data, pin.Data] | None = None) -> Solution:
@@ -183,84 +272,42 @@ def solve_pose(robot: RobotModel, terms: Sequence[Term], constraints: Sequence[C
     Every iterate is inside the limits (a ConfigurationLimits among the constraints replaces the robot's own).
     `buffers`: two Pinocchio data objects of robot.model to evaluate in (made here when not given; a caller
     solving many poses passes its own, since making them costs more than an evaluation)."""
-    limits = next((c for c in constraints if isinstance(c, ConfigurationLimits)), None)
-    if limits is None:
-        limits = ConfigurationLimits(robot.limits)
-        constraints = [limits, *constraints]
-    solver = checked_solver(options.solver)
-    rowed, boxed, checking, violable = (_overriding(constraints, m) for m in ("rows", "bounds", "admits", "violation"))
-    current_data, spare = buffers if buffers is not None else (robot.model.createData(), robot.model.createData())
-    stack = _Stack(terms)
     o = options
-    q = limits.clip(np.asarray(robot.rest if q0 is None else q0, dtype=float))
-    config = Configuration(robot, q, current_data)
-    res = stack.residual(config)
-    jac = stack.jacobian(config)
-    G, h = _rows(rowed, config)
-    f = float(res @ res)
-    damping = o.damping * np.eye(robot.dof)
+    problem = _Problem(robot, terms, constraints, o)
+    data, spare = buffers if buffers is not None else (robot.model.createData(), robot.model.createData())
+    at = problem.evaluate(np.asarray(robot.rest if q0 is None else q0, dtype=float), data)
+    jac = problem.stack.jacobian(at.config)
+    G, h = _rows(problem.rowed, at.config)
     radius = o.trust_radius
-    debug = log.isEnabledFor(logging.DEBUG)
-    converged = False
-    stalled = 0
-    it = 0
-    violation = _outside(violable, config)
+    converged, stalled, it = False, 0, 0
     for it in range(1, o.max_iter + 1):
-        H = jac.T @ jac + damping
-        g = jac.T @ res
-        lb, ub = _box(boxed, config, radius)
-        dq = solve_qp(H, g, G, h, lb, ub, solver)
-        if dq is None and G is not None:   # linearised rows out of reach: ask only for no worsening
-            dq = solve_qp(H, g, G, np.maximum(h, 0.0), lb, ub, solver)
+        dq = problem.step(at, jac, G, h, radius)
         if dq is None:
             radius *= 0.25
             if radius < 1e-9:
                 break
             continue
-        lin = res + jac @ dq
-        pred = f - float(lin @ lin)
+        lin = at.res + jac @ dq
+        pred = at.cost - float(lin @ lin)
         step = float(np.abs(dq).max()) if len(dq) else 0.0
-        if step < 1e-10 or (not violation and pred <= o.tol + o.rtol * f):
-            converged = not violation
+        if step < 1e-10 or (not at.violation and pred <= o.tol + o.rtol * at.cost):
+            converged = not at.violation
             break
-        # backtrack along the step (kinematics only) until the actual decrease matches the model's
-        alpha, model, trial = 1.0, pred, None
-        while alpha * step > 1e-9:
-            trial = Configuration(robot, limits.clip(q + alpha * dq), spare)
-            res_new = stack.residual(trial)
-            f_new = float(res_new @ res_new)
-            rho = (f - f_new) / max(model, 1e-300)
-            if violation:   # restoring feasibility: less violation, or as little and a lower cost
-                less = _outside(violable, trial)
-                ok = less < violation - 1e-12 or (less <= violation and rho > 1e-4)
-            else:
-                ok = rho > 1e-4
-            if ok and checking and not all(c.admits(trial, config) for c in checking):
-                ok = False   # the step broke a constraint (into collision, out of a kept cell, ...)
-            if debug:
-                log.debug("iteration %d: cost %.3e, predicted %.3e, ratio %.3f, violation %.2e, step %.3e, "
-                          "radius %.3e", it, f, pred, rho, violation, alpha * step, radius)
-            if ok:
-                break
-            trial = None
-            alpha *= 0.3
-            lin = res + alpha * (jac @ dq)
-            model = f - float(lin @ lin)
-        if trial is None:   # no shortening of the step is accepted: stationary at this resolution
-            converged = not violation
+        found = problem.backtrack(at, jac, dq, pred, spare)
+        if found is None:   # no shortening of the step is accepted: stationary at this resolution
+            converged = not at.violation
             break
-        stalled = stalled + 1 if f - f_new < o.stall * f and not violation else 0
-        done = (not violation and alpha == 1.0 and 0.5 < rho < 2.0
-                and f - f_new <= o.settle * (o.tol + o.rtol * f))
-        spare = config.data
-        config, q, res, f = trial, trial.q, res_new, f_new
-        if violation:
-            violation = less
-        if done:
+        trial, alpha, rho = found
+        gain = at.cost - trial.cost
+        feasible = not at.violation
+        stalled = stalled + 1 if feasible and gain < o.stall * at.cost else 0
+        settled = feasible and alpha == 1.0 and 0.5 < rho < 2.0 and gain <= o.settle * (o.tol + o.rtol * at.cost)
+        spare, at = at.config.data, trial
+        if settled:
             converged = True
             break
-        jac = stack.jacobian(config)
-        G, h = _rows(rowed, config)
+        jac = problem.stack.jacobian(at.config)
+        G, h = _rows(problem.rowed, at.config)
         if stalled >= 3:
             converged = True
             break
@@ -268,4 +315,4 @@ def solve_pose(robot: RobotModel, terms: Sequence[Term], constraints: Sequence[C
             radius = min(o.growth * radius, np.pi)
         elif alpha < 1.0 or rho < 0.25:
             radius = max(alpha * step, 1e-3)
-    return Solution(q=q, converged=converged, iterations=it, residual=res)
+    return Solution(q=at.config.q, converged=converged, iterations=it, residual=at.res)

@@ -63,12 +63,7 @@ class SegmentDirections(Term):
         self.robot = robot
         self.weight = weight
         self.parts = list(targets)
-        self.frames = sorted({f for p in self.parts for f in robot.part_frames[p]})
-        where = {f: i for i, f in enumerate(self.frames)}
-        self.ends = np.zeros((len(self.parts), len(self.frames)))
-        for i, p in enumerate(self.parts):
-            fa, fb = robot.part_frames[p]
-            self.ends[i, where[fa]], self.ends[i, where[fb]] = -1.0, 1.0
+        self.frames, self.ends = _segment_layout(robot, tuple(self.parts))
         self.targets = np.array([targets[p] for p in self.parts], dtype=float).reshape(len(self.parts), 3)
         self.body_moves = _body_moves(robot)
 
@@ -83,7 +78,7 @@ class SegmentDirections(Term):
 
     def residual(self, config: Configuration) -> np.ndarray:
         """Stacked u_i - R t_i."""
-        u, _, world = self._segments(config)
+        u, _, world = config.cache.get(self) or self._segments(config)
         return (u - world).ravel()
 
     def jacobian(self, config: Configuration) -> np.ndarray:
@@ -182,12 +177,12 @@ class Gaze(Term):
             rel = data.oMf[self.eye].actInv(data.oMf[end].translation)
             self.axis = rel / np.linalg.norm(rel)
         else:
-            self.eye = _frame(robot, eye, "eye")
+            self.eye = robot.frame_id(eye, "eye frame")
             if axis is None or np.linalg.norm(axis) < 1e-9:
                 raise RetargetError("the gaze needs a non-zero axis in the eye frame")
             self.axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
         if isinstance(target, str):
-            self.target_frame, self.point = _frame(robot, target, "target"), None
+            self.target_frame, self.point = robot.frame_id(target, "target frame"), None
         else:
             self.target_frame, self.point = None, np.asarray(target, dtype=float).reshape(3)
 
@@ -215,6 +210,20 @@ class Gaze(Term):
         return -cross_matrix_rows(v[None, :])[0] @ je[3:] - (_EYE3 - np.outer(g, g)) / dist @ rel
 
 
+@lru_cache(maxsize=256)
+def _segment_layout(robot: RobotModel, parts: tuple[str, ...]) -> tuple[list[int], np.ndarray]:
+    """The frames the parts' segments run between (sorted, each once) and the [P, F] matrix with -1 at a
+    segment's start frame and +1 at its end (shared between solves: read-only)."""
+    frames = sorted({f for p in parts for f in robot.part_frames[p]})
+    where = {f: i for i, f in enumerate(frames)}
+    ends = np.zeros((len(parts), len(frames)))
+    for i, p in enumerate(parts):
+        fa, fb = robot.part_frames[p]
+        ends[i, where[fa]], ends[i, where[fb]] = -1.0, 1.0
+    ends.flags.writeable = False
+    return frames, ends
+
+
 @lru_cache(maxsize=64)
 def torso_yaw_sign(robot: RobotModel) -> float:
     """+1 where the torso yaw joint's positive rotation turns the chest to the left (about the body's up axis
@@ -232,15 +241,5 @@ def torso_yaw_sign(robot: RobotModel) -> float:
 @lru_cache(maxsize=64)
 def _body_moves(robot: RobotModel) -> bool:
     """Whether a decoded joint moves the chest frame (then targets turn with it and enter the Jacobian)."""
-    m = robot.model
-    support = set(m.supports[m.frames[robot.body_frame].parentJoint])
-    return any(m.getJointId(j) in support for j in robot.joint_names)
-
-
-def _frame(robot: RobotModel, name: str, what: str) -> int:
-    """A frame id by name (the body frame where a link's name is also its joint's), or an error listing a few
-    frames that exist."""
-    if not robot.model.existFrame(name):
-        names = [f.name for f in robot.model.frames]
-        raise RetargetError(f"{what} frame '{name}' is not in {robot.name} (e.g. {', '.join(names[1:9])}, ...)")
-    return robot._frame_id(name, str(robot.source), what)
+    support = set(robot.supporting_joints(robot.body_frame))
+    return any(robot.model.getJointId(j) in support for j in robot.joint_names)

@@ -7,8 +7,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..motion import Motion
 from ..notation import Score
-from .atomic import atomic_write_text
-from .text import read_json
+from ..files import atomic_write_text, read_json
 
 SCORE_FORMATS = ("retarget", "labaneditor", "gesturebot")
 

@@ -16,10 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..decode.keyposes import KeyPoses
 from ..errors import InputError
-from .atomic import atomic_write_text
-from .text import read_json
+from ..files import atomic_write_text, read_json
+from ..poses import KeyPoses
 
 
 def keyposes_json(keyposes: KeyPoses) -> str:

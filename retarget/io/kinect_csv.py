@@ -9,8 +9,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..motion import KINECT_JOINTS, Motion
-from .atomic import atomic_open
-from .text import finite_number, read_text
+from ..files import atomic_open, finite_number, read_text
 
 log = logging.getLogger(__name__)
 

@@ -41,7 +41,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..notation import Direction, Entry, Level, Score, Symbol
-from .text import finite_number
+from ..files import finite_number
 
 log = logging.getLogger(__name__)
 

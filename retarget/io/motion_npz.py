@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..motion import Motion
-from .atomic import atomic_open
+from ..files import atomic_open
 
 
 def write(motion: Motion, path: str | Path) -> None:

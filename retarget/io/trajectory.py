@@ -16,9 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..plan import Trajectory
-from .atomic import atomic_open, atomic_write_text
-from .text import finite_number, read_text
+from ..files import atomic_open, atomic_write_text, finite_number, read_text
+from ..poses import Trajectory
 
 SUFFIXES = (".csv", ".npz")
 

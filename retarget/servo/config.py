@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io.text import read_toml
+from ..files import read_toml
 from ..limits import JointLimits, from_tables
 from . import CODECS
 

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Callable, Iterator
 
 from ..errors import InputError
 from ..limits import JointLimits
-from ..plan import Trajectory
+from ..poses import Trajectory
 from . import CODECS, codec_for
 from .bus import PingResult, ServoBus
 from .codec import read

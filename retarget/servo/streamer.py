@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..plan import Trajectory
 from ..limits import JointLimits
+from ..poses import Trajectory
 from .bus import ServoBus
 from .codec import read
 from .config import ServoMap, ServoSpec

@@ -23,7 +23,7 @@ import numpy as np
 
 from ...errors import InputError
 from ...motion import KINECT_JOINTS, Motion
-from ..text import read_text
+from ...files import read_text
 from .parse import CHANNEL_NAMES, END_SITE, Bvh, Skeleton, parse
 from .pose import Quaternion, forward_kinematics, local_transforms, rest_positions, up_axis
 from .rig import (ADULT_WRIST_SPAN_M, REQUIRED_JOINTS, UNITS, RigName, find_joints, guess_scale,

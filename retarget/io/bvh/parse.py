@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import InputError
-from ..text import finite_number
+from ...files import finite_number
 
 CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 _CHANNEL_BY_LOWER = {c.lower(): c for c in CHANNEL_NAMES}

@@ -1,15 +1,20 @@
-"""Reading input text files with one clear error (file, line) for a missing, unreadable or malformed file."""
+"""Plain file helpers, at the ground of the import graph: reading text, JSON and TOML inputs with one clear error
+(file, line) for a missing, unreadable or malformed file, and atomic output (write to a temporary file beside
+the target, then rename, so no half-written file remains)."""
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import sys
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import IO, Any, Iterator
 
-from ..errors import InputError
+from .errors import InputError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -55,3 +60,32 @@ def finite_number(text: str, path: str | Path | None = None, line: int | None = 
     if not math.isfinite(value):
         raise InputError(f"not a finite number: {text.strip()!r}", path=path, line=line, field=field)
     return value
+
+
+@contextmanager
+def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
+    """Open a temporary file for writing; on success it replaces `path`, on error it is removed."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError("is a directory, not an output file", path=path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise InputError(f"cannot write here ({exc.strerror})", path=path) from None
+    try:
+        with os.fdopen(fd, mode, **kwargs) as handle:
+            yield handle
+        os.replace(tmp, path)
+    except BaseException as exc:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise InputError(f"cannot write ({exc.strerror})", path=path) from None
+        raise
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write `text` to `path` atomically."""
+    with atomic_open(path, "w", encoding="utf-8") as handle:
+        handle.write(text)

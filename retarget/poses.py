@@ -1,0 +1,59 @@
+"""The robot side's data: KeyPoses (joint configurations at a score's key times, what the decoder produces) and
+Trajectory (timed samples, what the planner produces). Plain data at the ground of the import graph, so that io/
+(io/keyposes.py, io/trajectory.py) reads and writes them without knowing the decoder or the planner."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class KeyPoses:
+    """Joint configurations at the score's key times.
+
+    q: [K, n] radians over joint_names; parts[k]: part -> {"target": [dir, lvl], "achieved": [dir, lvl],
+    "error_deg": float} for key pose k; converged[k]: whether its solve converged (False: the iteration limit
+    ended it, the pose is the best found).
+    """
+
+    robot: str
+    joint_names: list[str]
+    times: np.ndarray
+    q: np.ndarray
+    parts: list[dict] = field(default_factory=list)
+    converged: list[bool] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.times = np.asarray(self.times, dtype=float)
+        self.q = np.asarray(self.q, dtype=float).reshape(len(self.times), len(self.joint_names))
+        if not self.parts:
+            self.parts = [{} for _ in self.times]
+        if not self.converged:
+            self.converged = [True for _ in self.times]
+        self.converged = [bool(c) for c in self.converged]
+
+
+@dataclass
+class Trajectory:
+    """Samples of a joint trajectory: times [N] s, q/dq/ddq [N, n] over joint_names (rad, rad/s, rad/s^2)."""
+
+    joint_names: list[str]
+    times: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray | None = None
+    ddq: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        self.times = np.asarray(self.times, dtype=float)
+        self.q = np.asarray(self.q, dtype=float)
+        if self.dq is None:
+            self.dq = np.gradient(self.q, self.times, axis=0) if len(self.times) > 1 else np.zeros_like(self.q)
+        if self.ddq is None:
+            self.ddq = np.gradient(self.dq, self.times, axis=0) if len(self.times) > 1 else np.zeros_like(self.q)
+        self.dq = np.asarray(self.dq, dtype=float)
+        self.ddq = np.asarray(self.ddq, dtype=float)
+
+    # Deprecated: trajectory files live in retarget.io.trajectory. These delegate until their callers use
+    # write_trajectory / read_trajectory; then they go, and plan knows no file format.
