@@ -1,4 +1,13 @@
-"""Planner benchmark: how closely the robot's wrist follows the person's, and how long planning takes.
+"""Planner benchmark: how long the plans last and how much they look like the person; wrist paths; planning time.
+
+Timing and likeness (per robot, on the 4 Kinect captures and the BVH capture, encoded by the paper method), for
+today's pipeline (whole-body key poses with moving parts held, rest-to-rest Ruckig), the default (each part on
+its own timeline, resting only where the person's parts rest) and the linear baseline, in the same run:
+- duration ratio: trajectory length / score length, and the joint limit that stretched it most;
+- likeness over the whole motion: at 30 Hz on the score's clock (each key pose where the trajectory reaches
+  it), the angle between each robot arm segment and the person's segment in the capture (median, p90 per part);
+- invented key poses: the share whose targets put some arm segment more than one cell (45 degrees) from where
+  the person's segment actually was at that time (goal 0).
 
 Path: on the 4 Kinect captures, each capture is encoded (paper method), decoded on the robot and planned by
 linear, cubic, Ruckig (rest-to-rest and pass-through) and dictionary-guided Ruckig, the dictionary learned from
@@ -30,6 +39,7 @@ from retarget.observe import encode
 from retarget.observe.directions import part_tracks
 from retarget.plan import plan, robot_via_decoder
 from retarget.robot import RobotModel
+from retarget.tasks import targets_at
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "labanotationsuite"
 ARMS = (("right_upper_arm", "right_forearm"), ("left_upper_arm", "left_forearm"))
@@ -98,6 +108,98 @@ def keypose_distances(robot: RobotModel, keyposes: KeyPoses, times, person, vali
     at = np.array([int(np.argmin(np.abs(times - t))) for t in keyposes.times])
     wrists = robot_wrists(robot, keyposes.q)
     return np.concatenate([np.linalg.norm(wrists[u] - person[u][at], axis=1)[valid[u][at]] for u, _ in ARMS])
+
+
+LIKENESS_PARTS = ("right_upper_arm", "right_forearm", "left_upper_arm", "left_forearm")
+PIPELINES = {  # name -> (decode keywords, plan keywords)
+    "today": ({"in_between": False}, {"pass_through": False}),
+    "default": ({}, {}),
+    "linear": ({}, {"method": "linear"}),
+}
+
+
+def captures() -> list[Path]:
+    """The 4 Kinect captures and the BVH capture."""
+    return sorted((DATA / "kinect").glob("*.csv")) + sorted((DATA.parent / "bvh").glob("*.bvh"))
+
+
+def person_directions(motion) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Capture times, and per arm part the person's body-frame segment directions and where they are valid."""
+    tracks = part_tracks(motion)
+    return tracks.times, {p: tracks.directions[p] for p in LIKENESS_PARTS}, \
+        {p: tracks.confidence[p] > 0 for p in LIKENESS_PARTS}
+
+
+def angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise angles (degrees) between [N, 3] directions."""
+    cos = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def likeness(robot: RobotModel, keyposes: KeyPoses, result, times, person, valid) -> dict[str, np.ndarray]:
+    """Per arm part, the angles robot vs person at 30 Hz on the score's clock (the robot where its trajectory
+    has got to: score time mapped through the key poses' reach times)."""
+    grid = np.arange(keyposes.times[0], keyposes.times[-1], 1.0 / 30.0)
+    traj = result.trajectory
+    on_traj = np.interp(grid, keyposes.times, result.key_times)
+    rows = np.clip(np.round((on_traj - traj.times[0]) / (traj.times[1] - traj.times[0])).astype(int), 0,
+                   len(traj.times) - 1)
+    frames = np.clip(np.searchsorted(times, grid), 0, len(times) - 1)
+    robot_dirs = [robot.segment_directions(traj.q[r]) for r in rows]
+    out = {}
+    for part in LIKENESS_PARTS:
+        if part not in robot.parts:
+            continue
+        ok = valid[part][frames]
+        ours = np.array([d[part] for d in robot_dirs])
+        out[part] = angles(ours[ok], person[part][frames][ok])
+    return out
+
+
+def invented(score, robot: RobotModel, in_between: bool, times, person, valid) -> tuple[int, int]:
+    """(key poses whose targets put some arm segment over 45 degrees from the person's, key poses)."""
+    bad = 0
+    keys = score.times()
+    for t in keys:
+        target = targets_at(score, robot.parts, t, in_between=in_between)
+        f = int(np.clip(np.searchsorted(times, t), 0, len(times) - 1))
+        far = [p for p in LIKENESS_PARTS if p in target.directions and valid[p][f]
+               and angles(target.directions[p][None, :], person[p][f][None, :])[0] > 45.0]
+        bad += bool(far)
+    return bad, len(keys)
+
+
+def likeness_report(robots: list[str]) -> None:
+    """Duration ratio, likeness over the whole motion and invented key poses per robot, capture and pipeline."""
+    files = captures()
+    motions = [read_capture(c) for c in files]
+    scores = [encode(m) for m in motions]
+    people = [person_directions(m) for m in motions]
+    for name in robots:
+        robot = RobotModel.load(name)
+        print(f"\n== {name}: duration ratio, likeness (deg, robot arm segments vs the person's, 30 Hz), "
+              f"invented key poses ==")
+        print(f"  {'capture':28s} {'pipeline':8s} {'ratio':>6s} {'median':>7s} {'p90':>6s} {'invented':>9s}  "
+              f"limited by / per part median")
+        pooled = {p: {part: [] for part in LIKENESS_PARTS} for p in PIPELINES}
+        for capture, score, (times, person, valid) in zip(files, scores, people):
+            for pipeline, (dec_opts, plan_opts) in PIPELINES.items():
+                keyposes = decode(score, robot, **dec_opts)
+                result = plan(keyposes, robot.limits, **plan_opts)
+                span = keyposes.times[-1] - keyposes.times[0]
+                ratio = (result.trajectory.times[-1] - result.trajectory.times[0]) / span
+                per = likeness(robot, keyposes, result, times, person, valid)
+                for part, a in per.items():
+                    pooled[pipeline][part].append(a)
+                allp = np.concatenate(list(per.values()))
+                bad, n = invented(score, robot, dec_opts.get("in_between", True), times, person, valid)
+                limit = " ".join(result.limiting) if result.limiting else "-"
+                print(f"  {capture.name[:28]:28s} {pipeline:8s} {ratio:6.2f} {np.median(allp):7.1f} "
+                      f"{np.percentile(allp, 90):6.1f} {bad:4d}/{n:<4d}  {limit}")
+        for pipeline, parts in pooled.items():
+            cells = ", ".join(f"{part} {np.median(np.concatenate(a)):.1f}/{np.percentile(np.concatenate(a), 90):.1f}"
+                              for part, a in parts.items() if a)
+            print(f"  all captures, {pipeline:8s} median/p90 per part: {cells}")
 
 
 def path_report(robots: list[str]) -> None:
@@ -189,10 +291,13 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its report."""
     parser = argparse.ArgumentParser(prog="plan_bench", description=__doc__.splitlines()[0])
     parser.add_argument("--robots", default="g1", help="comma-separated robots for the wrist comparison")
+    parser.add_argument("--likeness", default="g1,gesturebot,lfo9,icub,romeo,talos,baxter,so100",
+                        help="comma-separated robots for duration ratio and likeness ('' for none)")
     parser.add_argument("--repeat", type=int, default=3, help="timing runs per case (best is reported)")
     parser.add_argument("--gestures", type=int, default=92, help="library gestures to time")
     args = parser.parse_args(argv)
     logging.getLogger("retarget").setLevel(logging.ERROR)
+    likeness_report([r for r in args.likeness.split(",") if r])
     path_report([r for r in args.robots.split(",") if r])
     timing_report(args.repeat, args.gestures)
     return 0

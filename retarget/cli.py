@@ -216,8 +216,11 @@ def _add_plan(sub) -> None:
     p.add_argument("--robot", help="robot name or TOML (for KEYPOSES.json default: the robot named in it)")
     p.add_argument("--rate", type=RATE_HZ, default=100.0, help="control rate in Hz (default 100)")
     p.add_argument("--method", choices=METHODS, default="ruckig", help="planner (default ruckig)")
-    p.add_argument("--pass-through", action="store_true",
-                   help="pass through key poses without stopping (ruckig; within all limits)")
+    stops = p.add_mutually_exclusive_group()
+    stops.add_argument("--pass-through", dest="pass_through", action="store_const", const=True, default=None,
+                       help="pass through every key pose without stopping (ruckig; within all limits)")
+    stops.add_argument("--rest-to-rest", dest="pass_through", action="store_const", const=False,
+                       help="stop at every key pose (default: stop only where the person's parts all rest)")
     p.add_argument("--dict", dest="dictionary", metavar="FILE",
                    help="motion dictionary from `retarget learn`: shape segments through observed paths")
     p.add_argument("-o", "--output", required=True, help="trajectory to write: .csv (time,<joint>,...) or .npz")
@@ -239,9 +242,7 @@ def _cmd_plan(args) -> int:
                                "dictionary": args.dictionary})
     result, keyposes = stages.plan, stages.keyposes
     write_trajectory(result.trajectory, args.output)
-    for segment, wanted, got in result.stretches:
-        print(f"segment {segment} ({keyposes.times[segment]:.3f} s -> {keyposes.times[segment + 1]:.3f} s): "
-              f"stretched from {wanted:.3f} s to {got:.3f} s by the joint limits")
+    print(result.summary() + ("" if args.verbose or not result.stretches else " (-v: per segment)"))
     traj = result.trajectory
     guided = f", {len(result.guided)} shaped by the dictionary" if args.dictionary else ""
     print(f"{args.output}: {len(traj.times)} samples at {args.rate:g} Hz, {traj.times[-1] - traj.times[0]:.3f} s, "

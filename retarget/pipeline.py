@@ -98,7 +98,7 @@ def to_keyposes(score: Score, robot: RobotModel, **options) -> KeyPoses:
 
 
 def to_trajectory(keyposes: KeyPoses, robot: RobotModel, rate_hz: float = DEFAULT_RATE_HZ, method: str = "ruckig",
-                  pass_through: bool = False, dictionary: str | Path | PathBook | None = None) -> PlanResult:
+                  pass_through: bool | None = None, dictionary: str | Path | PathBook | None = None) -> PlanResult:
     """The key poses joined under the robot's limits, sampled at rate_hz (retarget.plan.plan).
 
     With a motion dictionary (a file from `retarget learn`, opened read-only for the call, or an open one) the

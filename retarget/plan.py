@@ -49,13 +49,25 @@ class PlanResult:
 
     stretches: (segment index, wanted s, got s) for every segment the limits made longer;
     key_times: when each key pose is reached on the trajectory (score times shifted by earlier stretches);
-    guided: segments shaped through a motion-dictionary path.
+    guided: segments shaped through a motion-dictionary path;
+    limiting: (joint, "velocity" | "acceleration" | "jerk") that stretched the plan most, None if none did.
     """
 
     trajectory: Trajectory
     stretches: list[tuple[int, float, float]]
     key_times: np.ndarray
     guided: list[int] = field(default_factory=list)
+    limiting: tuple[str, str] | None = None
+
+    def summary(self) -> str:
+        """One line: the score's length, the trajectory's, the stretch and the limit that made it."""
+        score = float(self.key_times[-1] - self.key_times[0]) - sum(g - w for _, w, g in self.stretches)
+        got = float(self.trajectory.times[-1] - self.trajectory.times[0])
+        if not self.stretches or score <= 0:
+            return f"plan: {score:.2f} s score -> {got:.2f} s trajectory, within every joint limit"
+        joint, limit = self.limiting or ("?", "limits")
+        return (f"plan: {score:.2f} s score -> {got:.2f} s trajectory, +{100 * (got / score - 1):.0f} %, "
+                f"limited by {joint} {limit} ({len(self.stretches)} segments stretched)")
 
 
 @dataclass
@@ -279,9 +291,13 @@ def _via_directions(path: np.ndarray, start: np.ndarray, end: np.ndarray, s: flo
     return v / norm if norm > 1e-6 else None
 
 
-def _waypoints(keyposes: KeyPoses, q: np.ndarray, lim: JointLimits, pass_through: bool, dictionary: PathBook | None,
+def _waypoints(keyposes: KeyPoses, q: np.ndarray, lim: JointLimits, pass_through: bool | None,
+               dictionary: PathBook | None,
                decoder: ViaDecoder | None, vias: int) -> tuple[_Waypoints, list[int]]:
-    """Key poses (and, with a dictionary, via poses decoded from the most likely stored paths) to pass through."""
+    """Key poses (and, with a dictionary, via poses decoded from the most likely stored paths) to pass through.
+
+    A key pose is a stop where pass_through is False, where it is the last, and (pass_through None) where no part
+    of the score moves at that time (every part rests there as the person's did)."""
     rows, wanted, stop, segment, guided = [q[0]], [], [True], [], []
     intervals = np.diff(keyposes.times)
     fractions = np.arange(1, vias + 1) / (vias + 1)
@@ -298,7 +314,8 @@ def _waypoints(keyposes: KeyPoses, q: np.ndarray, lim: JointLimits, pass_through
             interval = interval / (vias + 1)
         rows.append(q[k + 1])
         wanted.append(interval)
-        stop.append(not pass_through or k + 1 == len(intervals))
+        rests = not keyposes.moving[k + 1] if pass_through is None else not pass_through
+        stop.append(rests or k + 1 == len(intervals))
         segment.append(k)
     return _Waypoints(np.array(rows), np.array(wanted, float), np.array(stop, bool), np.array(segment, int)), guided
 
@@ -336,11 +353,13 @@ def _segment_vias(keyposes: KeyPoses, k: int, q: np.ndarray, lim: JointLimits, d
 
 
 def plan(keyposes: KeyPoses, limits: JointLimits, rate_hz: float = 100.0, method: str = "ruckig",
-         pass_through: bool = False, dictionary: PathBook | None = None, decoder: ViaDecoder | None = None,
+         pass_through: bool | None = None, dictionary: PathBook | None = None, decoder: ViaDecoder | None = None,
          vias: int = 3) -> PlanResult:
     """Join key poses into a trajectory sampled at rate_hz, timed to the score and within every joint limit.
 
-    ruckig: jerk-limited segments, rest-to-rest unless pass_through; linear/cubic: the paper's baselines
+    ruckig: jerk-limited segments through the key poses, resting where the person's parts all rest (a key pose
+    with nothing moving) and passing through where some part is between its states; pass_through True passes
+    through every key pose, False rests at each (rest-to-rest); linear/cubic: the paper's baselines
     (velocity-limited, resp. rest-to-rest cubic under velocity and acceleration limits). With a motion
     dictionary (an object with `most_likely(part, from, to) -> [S, 3] | None`) and a via decoder, each segment
     with a stored path is shaped through `vias` via poses on it (Ruckig only).
@@ -352,7 +371,7 @@ def plan(keyposes: KeyPoses, limits: JointLimits, rate_hz: float = 100.0, method
     lim = limits.subset(keyposes.joint_names)
     q = _checked_keyposes(keyposes, lim)
     use_dict = dictionary if method == "ruckig" else None
-    wp, guided = _waypoints(keyposes, q, lim, pass_through and method == "ruckig", use_dict, decoder, vias)
+    wp, guided = _waypoints(keyposes, q, lim, pass_through if method == "ruckig" else False, use_dict, decoder, vias)
     t0 = float(keyposes.times[0])
     pieces = _Pieces()
     if len(wp.wanted) == 0:
@@ -365,15 +384,40 @@ def plan(keyposes: KeyPoses, limits: JointLimits, rate_hz: float = 100.0, method
     got = np.bincount(wp.segment, weights=durations, minlength=len(keyposes.times) - 1)
     wanted = np.diff(keyposes.times)
     stretches = [(int(k), float(wanted[k]), float(got[k])) for k in np.flatnonzero(got > wanted + _EPS_T)]
+    blame: dict[tuple[str, str], float] = {}
     for k, w, g in stretches:
-        logger.info("segment %d stretched from %.3f s to %.3f s by the joint limits", k, w, g)
+        joint, limit = _limiting(q[k], q[k + 1], lim)
+        blame[(joint, limit)] = blame.get((joint, limit), 0.0) + g - w
+        logger.info("segment %d (%.3f s -> %.3f s) stretched from %.3f s to %.3f s by %s %s", k,
+                    keyposes.times[k], keyposes.times[k + 1], w, g, joint, limit)
     key_times = t0 + np.concatenate([[0.0], np.cumsum(got)])
     dt = 1.0 / rate_hz
     n_samples = int(np.ceil((key_times[-1] - t0) / dt - 1e-9)) + 1
     times = t0 + dt * np.arange(n_samples)
     qs, dqs, ddqs = pieces.sample(times)
     trajectory = Trajectory(list(keyposes.joint_names), times, np.clip(qs, lim.lower, lim.upper), dqs, ddqs)
-    return PlanResult(trajectory, stretches, key_times, guided)
+    return PlanResult(trajectory, stretches, key_times, guided, max(blame, key=blame.get) if blame else None)
+
+
+def _limiting(q0: np.ndarray, q1: np.ndarray, lim: JointLimits) -> tuple[str, str]:
+    """The joint and the kind of limit that make a rest-to-rest move from q0 to q1 longest: each joint alone
+    under its own limits (Ruckig, one degree of freedom), then that joint with each limit relaxed in turn (the
+    one whose relaxing saves the most time is the one that binds)."""
+    def duration(i: int, scale: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> float:
+        otg, inp, out = ruckig.Ruckig(1), ruckig.InputParameter(1), ruckig.Trajectory(1)
+        inp.current_position, inp.target_position = [float(q0[i])], [float(q1[i])]
+        inp.max_velocity = [float(lim.velocity[i] * scale[0])]
+        inp.max_acceleration = [float(lim.acceleration[i] * scale[1])]
+        inp.max_jerk = [float(lim.jerk[i] * scale[2])]
+        otg.calculate(inp, out)
+        return float(out.duration)
+
+    worst = max(range(len(q0)), key=duration)
+    base = duration(worst)
+    relaxed = {kind: duration(worst, tuple(1e3 if j == n else 1.0 for j in range(3)))
+               for n, kind in enumerate(("velocity", "acceleration", "jerk"))}
+    kind = min(relaxed, key=relaxed.get)
+    return lim.names[worst], kind if relaxed[kind] < base - 1e-9 else "limits"
 
 
 def robot_via_decoder(robot: RobotModel, **options) -> ViaDecoder:

@@ -15,7 +15,8 @@ class KeyPoses:
 
     q: [K, n] radians over joint_names; parts[k]: part -> {"target": [dir, lvl], "achieved": [dir, lvl],
     "error_deg": float} for key pose k; converged[k]: whether its solve converged (False: the iteration limit
-    ended it, the pose is the best found).
+    ended it, the pose is the best found); moving[k]: the parts between two states at that time (the planner
+    passes through a key pose where some part moves and rests where none does).
     """
 
     robot: str
@@ -24,6 +25,7 @@ class KeyPoses:
     q: np.ndarray
     parts: list[dict] = field(default_factory=list)
     converged: list[bool] = field(default_factory=list)
+    moving: list[list[str]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.times = np.asarray(self.times, dtype=float)
@@ -33,6 +35,9 @@ class KeyPoses:
         if not self.converged:
             self.converged = [True for _ in self.times]
         self.converged = [bool(c) for c in self.converged]
+        if not self.moving:
+            self.moving = [[] for _ in self.times]
+        self.moving = [list(m) for m in self.moving]
 
 
 @dataclass

@@ -356,16 +356,37 @@ def known_robots() -> list[str]:
 
 
 def robots_table() -> str:
-    """A text table of the shipped robots: name, DOF the decoder moves, parts (robots that fail to load say why)."""
-    rows = [("name", "DOF", "parts")]
+    """A text table of the shipped robots: name, DOF the decoder moves, the planner's limits (slowest velocity,
+    acceleration and jerk over the joints, and where each comes from), parts (robots that fail to load say why)."""
+    rows = [("name", "DOF", "limits: v rad/s, a rad/s^2, j rad/s^3", "parts")]
     for name in known_robots():
         try:
             robot = RobotModel.load(name)
-            rows.append((name, str(robot.dof), ", ".join(robot.parts) + (" + torso yaw" if robot.torso_yaw else "")))
         except RetargetError as exc:
-            rows.append((name, "-", f"(does not load: {exc})"))
-    width = [max(len(r[i]) for r in rows) for i in range(2)]
-    return "\n".join(f"{r[0]:<{width[0]}}  {r[1]:>{width[1]}}  {r[2]}" for r in rows)
+            rows.append((name, "-", "-", f"(does not load: {exc})"))
+            continue
+        rows.append((name, str(robot.dof), limits_summary(robot),
+                     ", ".join(robot.parts) + (" + torso yaw" if robot.torso_yaw else "")))
+    width = [max(len(r[i]) for r in rows) for i in range(3)]
+    return "\n".join(f"{r[0]:<{width[0]}}  {r[1]:>{width[1]}}  {r[2]:<{width[2]}}  {r[3]}" for r in rows)
+
+
+def limits_summary(robot: RobotModel) -> str:
+    """The slowest joint's velocity, acceleration and jerk limits, each marked by where it comes from: TOML (the
+    robot's [defaults] or [limits.*]), URDF, or the built-in default (no published data for that robot)."""
+    defaults = robot.config.get("defaults", {}) if isinstance(robot.config.get("defaults"), dict) else {}
+    tables = robot.config.get("limits", {}) if isinstance(robot.config.get("limits"), dict) else {}
+    out = []
+    for key, letter in (("velocity", "v"), ("acceleration", "a"), ("jerk", "j")):
+        values = getattr(robot.limits, key)
+        i = int(np.argmin(values))
+        joint = robot.limits.names[i]
+        from_toml = key in defaults or key in tables.get(joint, {})
+        source = "TOML" if from_toml else ("URDF" if key == "velocity" and
+                                           np.isfinite(robot.model.velocityLimit[robot.idx_v[i]])
+                                           and robot.model.velocityLimit[robot.idx_v[i]] > 0 else "default")
+        out.append(f"{letter} {values[i]:g} ({source})")
+    return ", ".join(out)
 
 
 __all__ = ["RobotModel", "robot_toml", "known_robots", "robots_table", "example_robot_data_dir", "resolve_urdf"]

@@ -30,6 +30,7 @@ from retarget.io import write_score
 from retarget.io.keyposes import read_keyposes, write_keyposes
 from retarget.notation import Direction, Entry, Level, Score, Symbol, angle_deg
 from retarget.robot import RobotModel, known_robots
+from retarget.tasks import minimum_jerk
 
 CELLS = [Symbol(d, lv) for d in Direction for lv in Level if not (d is Direction.PLACE and lv is Level.MIDDLE)]
 
@@ -324,3 +325,39 @@ def test_a_users_own_term_enters_the_decode():
     elbow = r.part_frames["left_forearm"][0]
     y0, y1 = (Configuration(r, kp.q[0]).position(elbow)[1] for kp in (plain, out))
     assert y0 < 0.2 and abs(y1 - 0.3) < 0.02
+
+
+def test_a_torso_turn_beyond_the_joint_is_clamped_with_a_warning_and_reported(caplog):
+    """gesturebot's torso servo turns at most so far; 170 degrees is clamped there, said once, and the key pose's
+    torso row gives target and achieved turn."""
+    r = robot("gesturebot")
+    dec = decoder("gesturebot")
+    lo, hi = np.degrees(dec.yaw_range)
+    assert hi < 170.0
+    score = Score(parts={"torso": [Entry(0.0, 1.0, rotation_deg=20.0), Entry(1.0, 2.0, rotation_deg=170.0)]})
+    with caplog.at_level(logging.WARNING, logger="retarget.decode"):
+        kp = decode(score, r, decoder=dec)
+    warned = [rec.getMessage() for rec in caplog.records if "torso rotation" in rec.getMessage()]
+    assert len(warned) == 1 and "170.0 deg" in warned[0] and f"{hi:.1f}" in warned[0] and "clamped" in warned[0]
+    first, last = (pose["torso"] for pose in kp.parts)
+    assert first["target"] == 20.0 and first["error_deg"] < 1.0
+    assert last["target"] == 170.0 and abs(last["achieved"] - hi) < 1.0
+    table = error_table(kp)
+    assert any(line.startswith("torso") and "1/2" in line for line in table.splitlines()), table
+
+
+def test_a_part_moving_at_another_parts_key_time_is_decoded_between_its_states():
+    """The forearm is still rising (0.5-2.0 s) when the upper arm arrives at 1.0 s: that key pose has the
+    forearm part way, not held down, and says it is moving."""
+    r = robot("talos")
+    down, side = Symbol(Direction.PLACE, Level.LOW), Symbol(Direction.LEFT, Level.MIDDLE)
+    score = Score(parts={"left_upper_arm": [Entry(0.0, 0.0, down), Entry(0.0, 1.0, side)],
+                         "left_forearm": [Entry(0.0, 0.0, down), Entry(0.5, 2.0, side)]})
+    kp = decode(score, r, decoder=decoder("talos"))
+    k = list(kp.times).index(1.0)
+    assert kp.moving[k] == ["left_forearm"] and "left_forearm" not in kp.parts[k]
+    fore = r.segment_directions(kp.q[k])["left_forearm"]
+    # a third of its time into the move: the minimum-jerk share of the 90 degrees (about 19), not either state
+    assert abs(angle_deg(fore, down.vector()) - 90.0 * minimum_jerk(1.0 / 3.0)) < 2.0
+    held = decode(score, r, decoder=decoder("talos"), in_between=False)       # the paper's whole-body key poses
+    assert held.moving[k] == [] and angle_deg(r.segment_directions(held.q[k])["left_forearm"], down.vector()) < 5.0

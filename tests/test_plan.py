@@ -178,6 +178,24 @@ def test_pass_through_keeps_moving_and_stays_within_limits():
     assert np.allclose(traj.q[at], q, atol=RUCKIG_PRECISION)          # and still passes every key pose
 
 
+def test_by_default_it_rests_only_where_nothing_moves():
+    """The same key poses: where the decoder says a part is moving (key poses 1 and 3) the trajectory passes
+    through; where every part rests (2) it stops, as the person did."""
+    names = ["a", "b"]
+    limits = make_limits(names, -1.0, 1.0, 3.0, 8.0, 80.0)
+    times = np.arange(5) * 0.8
+    q = np.stack([np.linspace(-0.9, 0.9, 5), np.linspace(0.0, 0.6, 5)], axis=1)
+    moving = [[], ["left_forearm"], [], ["torso"], []]
+    result = plan(KeyPoses("test", names, times, q, moving=moving), limits)
+    at = [int(round(t * 100)) for t in times]
+    speed = np.abs(result.trajectory.dq[at]).max(axis=1)
+    assert speed[1] > 0.1 and speed[3] > 0.1
+    assert speed[0] < 1e-9 and speed[2] < 1e-9 and speed[4] < 1e-9
+    assert np.allclose(result.trajectory.q[at], q, atol=RUCKIG_PRECISION)
+    assert np.abs(plan(KeyPoses("test", names, times, q, moving=moving), limits,
+                       pass_through=False).trajectory.dq[at]).max() < 1e-9   # rest-to-rest on request
+
+
 def test_pass_through_never_overshoots_a_limit():
     names = ["a"]
     limits = make_limits(names, -1.0, 1.0, 3.0, 8.0, 80.0)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import logging
+import re
 
 import numpy as np
 import pytest
@@ -51,14 +53,23 @@ def test_plan_keyposes_to_csv_and_npz(tmp_path, capsys, g1):
     assert read_trajectory(npz).q.shape[1] == g1.dof
 
 
-def test_plan_score_prints_stretches(tmp_path, capsys, shared_data):
+def test_plan_reports_its_stretch_once_and_per_segment_only_with_verbose(tmp_path, capsys, caplog, shared_data):
+    """hello on g1 takes longer than the score: one line says by how much and which joint's limit is the reason."""
     score = shared_data / "labanotationsuite" / "library" / "hello.json"
     out = tmp_path / "hello.csv"
     assert main(["plan", str(score), "--robot", "g1", "--pass-through", "-o", str(out)]) == 0
-    printed = capsys.readouterr().out
-    assert "segments" in printed and out.is_file()
-    for line in printed.splitlines()[:-1]:
-        assert "stretched from" in line
+    printed = capsys.readouterr().out.splitlines()
+    summary = next(line for line in printed if line.startswith("plan: "))
+    found = re.match(r"plan: ([\d.]+) s score -> ([\d.]+) s trajectory, \+(\d+) %, limited by (\S+) "
+                     r"(velocity|acceleration|jerk)", summary)
+    assert found, summary
+    score_s, traj_s, percent, joint = float(found[1]), float(found[2]), int(found[3]), found[4]
+    assert traj_s > score_s and abs(percent - round(100 * (traj_s / score_s - 1))) <= 1
+    assert joint in RobotModel.load("g1").joint_names
+    assert not any("stretched from" in line for line in printed)
+    with caplog.at_level(logging.INFO, logger="retarget.plan"):
+        assert main(["-v", "plan", str(score), "--robot", "g1", "--pass-through", "-o", str(out)]) == 0
+    assert any("stretched from" in rec.getMessage() for rec in caplog.records)
 
 
 def test_learn_then_plan_with_dictionary(tmp_path, capsys, shared_data):

@@ -52,3 +52,33 @@ def test_targets_at_ties_missing_parts_to_their_neighbours_and_holds_the_torso()
     late = targets_at(sc, ["right_upper_arm", "left_upper_arm"], 1.2)
     assert late.own == {"right_upper_arm": FWD} and "left_upper_arm" not in late.directions
     assert np.isclose(late.yaw, np.radians(30.0))
+
+
+def test_a_part_in_motion_is_between_its_states_never_held_at_the_previous_one():
+    """At 0.75 s the upper arm is half way (in time) from place low to forward: a minimum-jerk share of 0.5 puts
+    it on the great circle half way, 45 degrees from each; the torso turns likewise."""
+    sc = score()
+    mid = targets_at(sc, ["right_upper_arm"], 0.75)
+    assert "right_upper_arm" not in mid.own and mid.moving == ["right_upper_arm", "torso"]
+    d = mid.directions["right_upper_arm"]
+    assert np.isclose(np.linalg.norm(d), 1.0)
+    assert np.isclose(np.degrees(np.arccos(d @ LOW.vector())), 45.0)
+    assert np.isclose(np.degrees(np.arccos(d @ FWD.vector())), 45.0)
+    early = targets_at(sc, ["right_upper_arm"], 0.6)   # a fifth of the time: minimum jerk has done 5.8 %
+    assert np.isclose(np.degrees(np.arccos(early.directions["right_upper_arm"] @ LOW.vector())), 90.0 * 0.05792)
+    turning = targets_at(sc, [], 0.5)                     # the torso half way through its 0.2-0.8 s turn
+    assert turning.moving == ["torso"] and np.isclose(np.degrees(turning.yaw), 15.0)
+
+
+def test_instant_entries_move_over_the_whole_gap_and_repeated_states_hold():
+    """LabanEditor-style entries (start == end): the part moves from the previous state's end to the next's."""
+    sc = Score(parts={"left_forearm": [Entry(0.0, 0.0, LOW), Entry(1.0, 1.0, FWD), Entry(2.0, 2.0, FWD)]})
+    assert targets_at(sc, ["left_forearm"], 0.5).moving == ["left_forearm"]
+    held = targets_at(sc, ["left_forearm"], 1.5)
+    assert held.moving == [] and held.own == {"left_forearm": FWD}
+
+
+def test_opposite_states_pass_through_the_front():
+    sc = Score(parts={"left_forearm": [Entry(0.0, 0.0, LOW), Entry(0.0, 1.0, UP)]})
+    d = targets_at(sc, ["left_forearm"], 0.5).directions["left_forearm"]
+    assert np.allclose(d, [1.0, 0.0, 0.0], atol=1e-9)

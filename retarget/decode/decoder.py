@@ -56,6 +56,10 @@ class Decoder:
                           if collision and robot.collision_model is not None else None)
         self.yaw_index = None if robot.torso_yaw is None else robot.joint_names.index(robot.torso_yaw)
         self.yaw_sign = 1.0 if robot.torso_yaw is None else torso_yaw_sign(robot)
+        # the torso turns (rad, + = left) the yaw joint can reach from rest
+        self.yaw_range = (0.0, 0.0) if self.yaw_index is None else tuple(sorted(
+            self.yaw_sign * (bound[self.yaw_index] - robot.rest[self.yaw_index])
+            for bound in (robot.limits.lower, robot.limits.upper)))
         self.arms = arms(robot)
         self.seeds = {side: ArmSeeds(robot, side, seed_samples) for side in self.arms}
         self._posture = Posture(robot, weight=rest_weight)
@@ -194,10 +198,15 @@ def pose_report(robot: RobotModel, q: np.ndarray, own: Mapping[str, Symbol], dat
 
 
 def decode(score: Score, robot: RobotModel, *, q0: np.ndarray | None = None, extra_terms: Sequence[Term] = (),
-           extra_constraints: Sequence[Constraint] = (), decoder: Decoder | None = None, **options) -> KeyPoses:
+           extra_constraints: Sequence[Constraint] = (), decoder: Decoder | None = None, in_between: bool = True,
+           **options) -> KeyPoses:
     """Key poses of a score on a robot: at every time any part reaches a state, one warm-started solve.
 
-    extra_terms, extra_constraints: added to every key pose's solve (e.g. a Gaze, a FrameHalfSpace);
+    Each part keeps its own timeline (tasks.targets_at): a part moving at another part's key time is asked for
+    the direction between its states (in_between=False holds it at its previous state instead: the whole-body
+    key poses of the paper, kept as a baseline). A torso rotation beyond the yaw joint's range is clamped to it,
+    with a warning naming the value and the limit, and every key pose reports the torso's target and achieved
+    turn. extra_terms, extra_constraints: added to every key pose's solve (e.g. a Gaze, a FrameHalfSpace);
     decoder: a Decoder to reuse (its seed tables), else one is made with `options` (Decoder's keywords)."""
     decoder = decoder or Decoder(robot, **options)
     skipped = sorted(p for p in score.parts if p in SEGMENTS and p not in robot.parts and score.parts[p])
@@ -206,31 +215,55 @@ def decode(score: Score, robot: RobotModel, *, q0: np.ndarray | None = None, ext
     if score.parts.get("torso") and any(e.rotation_deg for e in score.parts["torso"]) and decoder.yaw_index is None:
         log.warning("%s has no torso yaw joint: torso rotation is skipped", robot.name)
     q = robot.rest.copy() if q0 is None else np.asarray(q0, dtype=float)
-    times, poses, reports, converged = [], [], [], []
+    turns = decoder.yaw_index is not None and any(e.rotation_deg is not None for e in score.parts.get("torso", []))
+    times, poses, reports, converged, moving, clamped = [], [], [], [], [], []
     for t in score.times():
-        target = targets_at(score, robot.parts, t)
-        sol = decoder.solve(target.directions, q, target.yaw, cells=target.own, extra_terms=extra_terms,
+        target = targets_at(score, robot.parts, t, in_between=in_between)
+        yaw = float(np.clip(target.yaw, *decoder.yaw_range))
+        if turns and abs(yaw - target.yaw) > 1e-9:
+            clamped.append((t, target.yaw))
+        sol = decoder.solve(target.directions, q, yaw, cells=target.own, extra_terms=extra_terms,
                             extra_constraints=extra_constraints)
         q = sol.q
         times.append(t)
         poses.append(q.copy())
-        reports.append(pose_report(robot, q, target.own, decoder.buffers[0]))
+        report = pose_report(robot, q, target.own, decoder.buffers[0])
+        if turns:
+            report["torso"] = torso_report(decoder, q, target.yaw)
+        reports.append(report)
         converged.append(sol.converged)
+        moving.append([p for p in target.moving if p in robot.parts or (p == "torso" and turns)])
+    if clamped:
+        lo, hi = np.degrees(decoder.yaw_range)
+        t, worst = max(clamped, key=lambda c: abs(c[1]))
+        log.warning("%s: torso rotation %.1f deg (at %.2f s; %d key poses beyond the range) is beyond %s's "
+                    "range %.1f..%.1f deg: clamped", robot.name, np.degrees(worst), t, len(clamped),
+                    robot.torso_yaw, lo, hi)
     not_converged = [f"{t:.2f}" for t, c in zip(times, converged) if not c]
     if not_converged:
         log.warning("%s: %d key poses did not converge (at %s s): the best poses found are kept", robot.name,
                     len(not_converged), ", ".join(not_converged))
     return KeyPoses(robot=robot.name, joint_names=list(robot.joint_names), times=np.array(times),
-                    q=np.array(poses).reshape(len(times), robot.dof), parts=reports, converged=converged)
+                    q=np.array(poses).reshape(len(times), robot.dof), parts=reports, converged=converged,
+                    moving=moving)
+
+
+def torso_report(decoder: Decoder, q: np.ndarray, yaw: float) -> dict[str, float]:
+    """The torso's turn at q against the score's (degrees, + = left): target, achieved and their difference."""
+    i = decoder.yaw_index
+    achieved = np.degrees(decoder.yaw_sign * (q[i] - decoder.robot.rest[i]))
+    return {"target": round(float(np.degrees(yaw)), 4), "achieved": round(float(achieved), 4),
+            "error_deg": round(float(abs(achieved - np.degrees(yaw))), 4)}
 
 
 def error_table(keyposes: KeyPoses) -> str:
-    """Per part: median and worst angle error and how many key poses re-encode to the target cell; then the key
-    poses whose solve did not converge, if any."""
+    """Per part: median and worst angle error and how many key poses re-encode to the target cell (the torso:
+    how many are within 1 degree of the score's turn); then the key poses whose solve did not converge, if any."""
     stats: dict[str, list[tuple[float, bool]]] = {}
     for pose in keyposes.parts:
         for part, info in pose.items():
-            stats.setdefault(part, []).append((float(info["error_deg"]), info["achieved"] == info["target"]))
+            same = abs(info["error_deg"]) < 1.0 if part == "torso" else info["achieved"] == info["target"]
+            stats.setdefault(part, []).append((float(info["error_deg"]), same))
     rows = [f"{'part':<16} {'median deg':>10} {'max deg':>8} {'same cell':>10}"]
     for part, vals in stats.items():
         err = np.array([v[0] for v in vals])

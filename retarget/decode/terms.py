@@ -70,7 +70,9 @@ class SegmentDirections(Term):
     def _segments(self, config: Configuration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(u [P, 3] unit segment vectors, their lengths [P], world targets R t [P, 3]) at config, kept there."""
         got = config.cache.get(self)
-        if got is None:
+        if got is None and not self.parts:
+            got = config.cache[self] = (np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)))
+        elif got is None:
             seg = self.ends @ config.positions(self.frames)
             length = np.sqrt(np.einsum("ij,ij->i", seg, seg))
             got = config.cache[self] = (seg / length[:, None], length, self.targets @ config.body_rotation.T)

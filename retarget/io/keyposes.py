@@ -1,12 +1,13 @@
 """KEYPOSES.json, the decoder's key poses as a file (the layout `retarget decode -o` writes):
 
     {"robot": "g1", "joint_names": [...],
-     "keyposes": [{"time": 0.5, "q": [...radians...], "converged": true,
+     "keyposes": [{"time": 0.5, "q": [...radians...], "converged": true, "moving": ["right_forearm"],
                    "parts": {"left_forearm": {"target": ["left", "high"], "achieved": ["left", "high"],
                                               "error_deg": 1.2}, ...}}, ...]}
 
-`converged` is false for a key pose whose solve ended at the iteration limit; files without it (written before
-it was recorded) read as converged.
+`converged` is false for a key pose whose solve ended at the iteration limit; `moving` lists the parts between
+two states at that time (the planner passes through such a pose). Files without them (written before they were
+recorded) read as converged, and with nothing moving.
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ def keyposes_json(keyposes: KeyPoses) -> str:
     """KEYPOSES.json text."""
     return json.dumps({
         "robot": keyposes.robot, "joint_names": keyposes.joint_names,
-        "keyposes": [{"time": float(t), "q": [float(v) for v in q], "converged": bool(c), "parts": p}
-                     for t, q, p, c in zip(keyposes.times, keyposes.q, keyposes.parts, keyposes.converged)],
+        "keyposes": [{"time": float(t), "q": [float(v) for v in q], "converged": bool(c), "moving": list(m), "parts": p}
+                     for t, q, p, c, m in zip(keyposes.times, keyposes.q, keyposes.parts, keyposes.converged,
+                                              keyposes.moving)],
     }, indent=1)
 
 
@@ -45,6 +47,7 @@ def read_keyposes(path: str | Path) -> KeyPoses:
         q = [[float(v) for v in p["q"]] for p in poses]
         parts = [dict(p.get("parts", {})) for p in poses]
         converged = [p.get("converged", True) for p in poses]
+        moving = [p.get("moving", []) for p in poses]
         robot = str(data["robot"])
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"not a key-poses file (bad or missing {exc})", path=path) from None
@@ -52,7 +55,9 @@ def read_keyposes(path: str | Path) -> KeyPoses:
         raise InputError(f"every q must have {len(names)} values", path=path, field="keyposes.q")
     if not all(isinstance(c, bool) for c in converged):
         raise InputError("must be true or false", path=path, field="keyposes.converged")
+    if not all(isinstance(m, list) and all(isinstance(p, str) for p in m) for m in moving):
+        raise InputError("must be a list of part names", path=path, field="keyposes.moving")
     if not np.all(np.isfinite(q)) or np.any(np.diff(times) < 0):
         raise InputError("q must be finite and times increasing", path=path, field="keyposes")
     return KeyPoses(robot=robot, joint_names=names, times=np.array(times), q=np.array(q).reshape(len(times), len(names)),
-                    parts=parts, converged=converged)
+                    parts=parts, converged=converged, moving=moving)
