@@ -1,6 +1,6 @@
 """Decode a score on a robot that robots/ does not ship: the PR2 from example-robot-data, set up in Python.
 
-    /work/venv/bin/python examples/custom_robot.py
+    python examples/custom_robot.py
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ decoder's safety margin, and, for comparison, merely not touching it), joint-lim
 collisions and time per key pose, for the QP decoder, for placo's KinematicsSolver with AxisAlign tasks and
 (gesturebot, lfo9) for the kits' own table lookup.
 
-    /work/venv/bin/python problems/decode_bench.py [--robots g1,talos] [--samples 40000] [--placo g1]
+    python problems/decode_bench.py [--robots g1,talos] [--samples 40000] [--placo g1]
 """
 
 from __future__ import annotations

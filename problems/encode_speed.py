@@ -5,7 +5,7 @@ median is reported. Then a synthetic one-hour capture (108,000 frames at 30 fps,
 episodes) is encoded with the paper method (target: under 2 s), together with its first 10, 20 and
 30 minutes to show the growth with length.
 
-    /work/venv/bin/python problems/encode_speed.py [--repeats 20] [--long-repeats 3] [--minutes 60]
+    python problems/encode_speed.py [--repeats 20] [--long-repeats 3] [--minutes 60]
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ robot sample); stretched segments and planning time (dictionary: including the v
 method. Timing: every library gesture and a 10-minute score (library gestures back to back) planned on g1,
 best of a few runs.
 
-    /work/venv/bin/python problems/plan_bench.py [--robots g1,talos] [--repeat 3] [--gestures 92]
+    python problems/plan_bench.py [--robots g1,talos] [--repeat 3] [--gestures 92]
 """
 
 from __future__ import annotations

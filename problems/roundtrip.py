@@ -12,7 +12,7 @@ curve with free start, end and levels, seen at the capture's own frames (dropped
 ones with their extra noise) through the direction noise sqrt(2) x noise / segment length; the share is
 that of a Gaussian error with the bound's spread. The torso (a smoothed shoulder line) is left out.
 
-    /work/venv/bin/python problems/roundtrip.py [--scores 200] [--noise-mm 10] [--drop 0.03] [--seed 0] [--bound]
+    python problems/roundtrip.py [--scores 200] [--noise-mm 10] [--drop 0.03] [--seed 0] [--bound]
 """
 
 from __future__ import annotations

@@ -75,9 +75,7 @@ def run(out: Path, robots: tuple[str, ...] = DEMO_ROBOTS, stream: bool = True, s
         result = stages.plan
         write_trajectory(result.trajectory, out / f"{name}.trajectory.csv")
         planned[name] = stages
-        late = sum(got - wanted for _, wanted, got in result.stretches)
-        print(f"   trajectory: {len(result.trajectory.times)} samples at 100 Hz, "
-              f"{len(result.stretches)} segments stretched by the limits (+{late:.2f} s)\n")
+        print(f"   {result.summary()}; {len(result.trajectory.times)} samples at 100 Hz\n")
 
     if stream and STREAM_ROBOT in planned:
         from .servo import session

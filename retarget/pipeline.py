@@ -1,4 +1,4 @@
-"""The one place that runs the stages in order: capture -> score -> key poses -> trajectory, and on to servos.
+"""The one place that runs the stages in order: capture -> score -> key poses -> trajectory (then servos).
 
     load_input(path)                         a file as the stage it holds (Motion, Score, KeyPoses, Trajectory)
     to_score(motion)                         observe: notate a capture
@@ -9,7 +9,8 @@
 
 The CLI, the demo and the servo tools go through here, so what each stage needs (which robot key poses are
 for, a robot model to decode on, a motion dictionary to shape segments) is checked in one place; later
-front ends (live mode, batch, reports) build on the same calls. Streaming itself is retarget.servo.session's.
+front ends (live mode, batch, reports) build on the same calls. `run` goes as far as a trajectory; streaming it
+is retarget.servo.session's (`load_servo_robot` gives what a stream needs).
 """
 
 from __future__ import annotations
@@ -65,17 +66,20 @@ def stage_of(value: Stage) -> str:
     raise TypeError(f"not a pipeline stage: {type(value).__name__}")
 
 
-def load_input(path: str | Path) -> Stage:
+def load_input(path: str | Path, marker_map: str | Path | dict | None = None) -> Stage:
     """A file as the stage it holds, told by its extension and content.
 
-    .bvh: a capture. .csv: a Kinect capture where the first field is a number (its timestamp), else a trajectory
-    (header `time,<joint>,...`). .npz: a Motion where it holds `positions`, else a trajectory. Anything else is
-    JSON: key poses where it has `keyposes`, else a score in any score format.
+    .bvh: a capture. .c3d: a capture, its markers mapped to joints by `marker_map` (retarget.io.c3d; Plug-in
+    Gait's upper body by default). .csv: a Kinect capture where the first field is a number (its timestamp),
+    else a trajectory (header `time,<joint>,...`). .npz: a Motion where it holds `positions`, else a trajectory.
+    Anything else is JSON: key poses where it has `keyposes`, else a score in any score format.
     """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".bvh":
         return read_capture(path)
+    if suffix == ".c3d":
+        return read_capture(path, marker_map=marker_map)
     if suffix == ".csv":
         first = next(csv.reader(read_text(path).splitlines()[:1]), [""])
         return read_capture(path) if _is_number(first[0] if first else "") else read_trajectory(path)

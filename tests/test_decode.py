@@ -361,3 +361,37 @@ def test_a_part_moving_at_another_parts_key_time_is_decoded_between_its_states()
     assert abs(angle_deg(fore, down.vector()) - 90.0 * minimum_jerk(1.0 / 3.0)) < 2.0
     held = decode(score, r, decoder=decoder("talos"), in_between=False)       # the paper's whole-body key poses
     assert held.moving[k] == [] and angle_deg(r.segment_directions(held.q[k])["left_forearm"], down.vector()) < 5.0
+
+
+def test_a_gaze_at_a_moving_frame_follows_it_without_moving_it():
+    """talos's head follows the left hand: the arms still reach their cells (the hand is looked at, not pulled
+    into view), and the head looks at the hand far better than without the term."""
+    r = robot("talos")
+    state = {"left_upper_arm": Symbol(Direction.FORWARD, Level.MIDDLE), "left_forearm": Symbol(Direction.LEFT_FORWARD, Level.MIDDLE),
+             "right_upper_arm": Symbol(Direction.PLACE, Level.LOW), "right_forearm": Symbol(Direction.PLACE, Level.LOW)}
+    follow = Gaze(r, "gripper_left_base_link", weight=5.0)
+    plain = decode(arm_score(state), r, decoder=decoder("talos"))
+    looking = decode(arm_score(state), r, decoder=decoder("talos"), extra_terms=[follow])
+    assert looking.converged == [True]
+    for part in state:
+        assert looking.parts[0][part]["achieved"] == plain.parts[0][part]["achieved"] == plain.parts[0][part]["target"]
+        assert looking.parts[0][part]["error_deg"] < plain.parts[0][part]["error_deg"] + 2.0
+    off = [np.linalg.norm(follow.residual(Configuration(r, kp.q[0]))) for kp in (plain, looking)]
+    assert off[1] < 0.2 < off[0]    # chord of the look-off angle: under 11.5 degrees with it, over without
+
+
+def test_solve_pose_refuses_what_it_cannot_solve_with_a_clear_error():
+    r = robot("g1")
+    with pytest.raises(RetargetError, match="q0 must be finite"):
+        solve_pose(r, [SegmentDirections(r, {"left_forearm": np.array([1.0, 0.0, 0.0])})], q0=np.full(r.dof, np.nan))
+    with pytest.raises(RetargetError, match=f"q0 must have {r.dof} values"):
+        solve_pose(r, [], q0=np.zeros(3))
+    with pytest.raises(RetargetError, match=r"extra_terms\[0\] is a str, not a Term"):
+        decode(arm_score({"left_forearm": Symbol(Direction.LEFT, Level.MIDDLE)}), r, decoder=decoder("g1"),
+               extra_terms=["gaze"])
+    with pytest.raises(RetargetError, match="axis .* must be three numbers|axis .* must be three finite"):
+        Gaze(r, "left_rubber_hand", eye="head_link", axis=(1.0, 0.0))
+    with pytest.raises(RetargetError, match="target point must be three"):
+        Gaze(r, 5, eye="head_link", axis=(1.0, 0.0, 0.0))
+    with pytest.raises(RetargetError, match="target of left_upper_arm must not be zero"):
+        SegmentDirections(r, {"left_upper_arm": np.zeros(3)})

@@ -33,12 +33,12 @@ def test_custom_robot_example_decodes_on_a_robot_without_a_toml():
     assert "pr2" in out and "same cell" in out
 
 
-def test_custom_term_example_shows_a_gaze_and_a_half_space_changing_the_decode(shared_data):
+def test_custom_term_example_shows_gazes_and_a_half_space_changing_the_decode(shared_data):
     out = run("custom_term.py", str(shared_data / "labanotationsuite" / "library" / "deictic_you_l.json"))
-    gaze, plane = out.split("\n\n")
-    rows = [line.split() for line in gaze.splitlines()[2:]]
-    assert any(abs(float(r[4])) > 10.0 for r in rows)           # the waist turns toward the left hand
-    assert all(abs(float(r[3])) < 0.5 for r in rows)            # without the term it does not
-    rows = [line.split() for line in plane.splitlines()[2:]]
-    assert all(float(r[2]) >= 19.99 for r in rows)              # the hand is kept 20 cm in front
-    assert any(float(r[1]) < 19.0 for r in rows)                # which the plain decode was not
+    face, follow, plane = ([[float(v) for v in line.split()[:5] if v.replace(".", "").replace("-", "").isdigit()]
+                            for line in section.splitlines()[2:]] for section in out.strip().split("\n\n"))
+    assert all(abs(r[3]) < 0.5 for r in face)                    # without the gaze g1's waist does not turn ...
+    assert all(r[4] > 10.0 for r in face)                         # ... with it, it turns toward the person (left)
+    assert all(r[2] < r[1] - 10.0 for r in face)                  # and the head faces the person better
+    assert all(r[2] < r[1] for r in follow) and any(r[2] < 10.0 for r in follow)   # talos's head finds the hand
+    assert all(r[2] >= 19.99 for r in plane) and any(r[1] < 19.0 for r in plane)   # the hand kept 20 cm in front

@@ -7,8 +7,9 @@ Gauss-Newton over QPs). decoder.py builds the terms of a score's key times and r
 (seeds.py). The math is in docs/decoder.md.
 
     from retarget.decode import decode, Gaze, FrameHalfSpace
-    keyposes = decode(score, robot, extra_terms=[Gaze(robot, "left_rubber_hand", eye="head_link",
-                                                      axis=(1, 0, 0), weight=0.5)])
+    face = Gaze(robot, [1.4, 1.4, 1.2], eye="head_link", axis=(1, 0, 0), weight=5.0)   # look at a point
+    front = FrameHalfSpace(robot, "left_rubber_hand", (1, 0, 0), 0.20, relative_to="torso_link")
+    keyposes = decode(score, robot, extra_terms=[face], extra_constraints=[front])
 """
 
 from ..poses import KeyPoses

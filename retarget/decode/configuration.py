@@ -23,8 +23,10 @@ class Configuration:
     """The robot at q (over robot.joint_names; other joints at rest), with its kinematics evaluated."""
 
     def __init__(self, robot: RobotModel, q: np.ndarray, data: pin.Data | None = None,
-                 derivatives: bool = True) -> None:
-        """derivatives=False: placements only (no Jacobian may then be asked), for checking a pose's cells."""
+                 derivatives: bool = True, state: dict | None = None) -> None:
+        """derivatives=False: placements only (no Jacobian may then be asked), for checking a pose's cells.
+        state: what terms keep across one solve's iterates (Term.refresh), shared by that solve's configurations;
+        a configuration made alone has its own, empty."""
         self.robot = robot
         self.q = np.asarray(q, dtype=float)
         self.q_full = robot.full_q(self.q)
@@ -37,6 +39,7 @@ class Configuration:
         # world rotation of the performer's body frame at q: columns forward, left, up
         self.body_rotation = self.data.oMf[robot.body_frame].rotation @ robot.body_axes
         self.cache: dict = {}   # also this configuration's frame Jacobians, keyed by frame id
+        self.state = {} if state is None else state
 
     def position(self, frame: int) -> np.ndarray:
         """World position of a frame's origin."""

@@ -24,7 +24,7 @@ from .collision import SelfCollision
 from .configuration import Configuration
 from .constraints import Constraint, KeepCells
 from .seeds import ArmSeeds, arms
-from .solver import Solution, SolverOptions, checked_solver, solve_pose
+from .solver import Solution, SolverOptions, check_kinds, checked_solver, solve_pose
 from .terms import Posture, SegmentDirections, Term, TorsoYaw, torso_yaw_sign
 
 log = logging.getLogger(__name__)
@@ -208,6 +208,8 @@ def decode(score: Score, robot: RobotModel, *, q0: np.ndarray | None = None, ext
     with a warning naming the value and the limit, and every key pose reports the torso's target and achieved
     turn. extra_terms, extra_constraints: added to every key pose's solve (e.g. a Gaze, a FrameHalfSpace);
     decoder: a Decoder to reuse (its seed tables), else one is made with `options` (Decoder's keywords)."""
+    check_kinds(extra_terms, Term, "extra_terms")
+    check_kinds(extra_constraints, Constraint, "extra_constraints")
     decoder = decoder or Decoder(robot, **options)
     skipped = sorted(p for p in score.parts if p in SEGMENTS and p not in robot.parts and score.parts[p])
     if skipped:

@@ -17,6 +17,9 @@ steps in a row each gaining under `stall` f (a large-residual tail where Gauss-N
 steps it stops unconverged. Where the linearised rows cannot all be met (an iterate already inside a collision
 margin), the step asks only for no worsening (h clipped at 0).
 
+Terms that follow something they must not move (Term.refresh: a Gaze at a frame) take it from the start and
+from every accepted iterate; that iterate's residual is evaluated after they did.
+
 The QP is handed to daqp directly (qpsolvers' conversions cost more than these small QPs), any other installed
 solver through qpsolvers.
 """
@@ -24,6 +27,7 @@ solver through qpsolvers.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -121,9 +125,9 @@ class _Stack:
 
     def __init__(self, terms: Sequence[Term]) -> None:
         forms = [(t, t.linear()) for t in terms]
-        self.terms = [(float(np.sqrt(t.weight)), t) for t, form in forms if form is None]
-        linear = [(float(np.sqrt(t.weight)), form) for t, form in forms if form is not None]
-        self.A = np.vstack([s * A for s, (A, _) in linear]) if linear else None
+        self.terms = [(math.sqrt(t.weight), t) for t, form in forms if form is None]
+        linear = [(math.sqrt(t.weight), form) for t, form in forms if form is not None]
+        self.A = np.concatenate([s * A for s, (A, _) in linear], axis=0) if linear else None
         self.b = np.concatenate([s * b for s, (_, b) in linear]) if linear else None
         self._jac: np.ndarray | None = None
         self._blocks: list[slice] = []
@@ -193,6 +197,18 @@ def _box(constraints: Sequence[Constraint], config: Configuration, radius: float
     return lb, ub
 
 
+def _start(robot: RobotModel, q0: np.ndarray | None) -> np.ndarray:
+    """The start over the robot's decoded joints (rest by default), or a RetargetError saying what is wrong."""
+    if q0 is None:
+        return robot.rest.copy()
+    q = np.asarray(q0, dtype=float)
+    if q.shape != (robot.dof,):
+        raise RetargetError(f"q0 must have {robot.dof} values (over {robot.name}'s joint_names), got shape {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise RetargetError("q0 must be finite")
+    return q
+
+
 @dataclass
 class _Iterate:
     """An evaluated configuration with its stacked residual, merit and constraint violation."""
@@ -217,12 +233,25 @@ class _Problem:
         self.stack = _Stack(terms)
         self.rowed, self.boxed, self.checking, self.violable = (
             _overriding(constraints, m) for m in ("rows", "bounds", "admits", "violation"))
+        self.refreshing = [t for t in terms if type(t).refresh is not Term.refresh]
+        self.state: dict = {}   # what the refreshing terms keep across this solve's iterates
         self.damping = _damping(robot.dof, options.damping)
         self.debug = log.isEnabledFor(logging.DEBUG)
 
-    def evaluate(self, q: np.ndarray, data: pin.Data) -> _Iterate:
-        """The iterate at q (clipped into the limits), kinematics in `data`."""
-        config = Configuration(self.robot, self.limits.clip(q), data)
+    def evaluate(self, q: np.ndarray, data: pin.Data, refresh: bool = False) -> _Iterate:
+        """The iterate at q (clipped into the limits), kinematics in `data`; with refresh, the terms that follow
+        something take it from this configuration first (see Term.refresh)."""
+        config = Configuration(self.robot, self.limits.clip(q), data, state=self.state)
+        return self.refreshed(config) if refresh else self._at(config)
+
+    def refreshed(self, config: Configuration) -> _Iterate:
+        """The iterate at an accepted configuration, after the following terms took their targets from it."""
+        for term in self.refreshing:
+            term.refresh(config)
+        return self._at(config)
+
+    def _at(self, config: Configuration) -> _Iterate:
+        """Residual, merit and violation at an evaluated configuration."""
         res = self.stack.residual(config)
         return _Iterate(config, res, float(res @ res), _outside(self.violable, config) if self.violable else 0.0)
 
@@ -264,6 +293,13 @@ class _Problem:
         return None
 
 
+def check_kinds(items: Sequence, kind: type, what: str) -> None:
+    """Every item an instance of kind, or a RetargetError naming the first that is not (as what[i])."""
+    for i, item in enumerate(items):
+        if not isinstance(item, kind):
+            raise RetargetError(f"{what}[{i}] is a {type(item).__name__}, not a {kind.__name__}")
+
+
 def solve_pose(robot: RobotModel, terms: Sequence[Term], constraints: Sequence[Constraint] = (),
                q0: np.ndarray | None = None, *, options: SolverOptions = SolverOptions(),
                buffers: tuple[pin.Data, pin.Data] | None = None) -> Solution:
@@ -273,9 +309,11 @@ def solve_pose(robot: RobotModel, terms: Sequence[Term], constraints: Sequence[C
     `buffers`: two Pinocchio data objects of robot.model to evaluate in (made here when not given; a caller
     solving many poses passes its own, since making them costs more than an evaluation)."""
     o = options
+    check_kinds(terms, Term, "terms")
+    check_kinds(constraints, Constraint, "constraints")
     problem = _Problem(robot, terms, constraints, o)
     data, spare = buffers if buffers is not None else (robot.model.createData(), robot.model.createData())
-    at = problem.evaluate(np.asarray(robot.rest if q0 is None else q0, dtype=float), data)
+    at = problem.evaluate(_start(robot, q0), data, refresh=True)
     jac = problem.stack.jacobian(at.config)
     G, h = _rows(problem.rowed, at.config)
     radius = o.trust_radius
@@ -302,7 +340,7 @@ def solve_pose(robot: RobotModel, terms: Sequence[Term], constraints: Sequence[C
         feasible = not at.violation
         stalled = stalled + 1 if feasible and gain < o.stall * at.cost else 0
         settled = feasible and alpha == 1.0 and 0.5 < rho < 2.0 and gain <= o.settle * (o.tol + o.rtol * at.cost)
-        spare, at = at.config.data, trial
+        spare, at = at.config.data, (problem.refreshed(trial.config) if problem.refreshing else trial)
         if settled:
             converged = True
             break

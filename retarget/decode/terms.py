@@ -40,6 +40,11 @@ class Term(ABC):
         """(A, b) where the term is linear in q, e = A q - b (the solver then stacks it once per solve); else None."""
         return None
 
+    def refresh(self, config: Configuration) -> None:
+        """Called by the solver at the start and at every accepted iterate, before that iterate's residual and
+        Jacobian: a term that follows something it must not move takes where that is now (a Gaze at a frame);
+        the others have nothing to do."""
+
 
 class SegmentDirections(Term):
     """Each named part's segment pointing along a target direction given in the performer's body frame.
@@ -64,7 +69,8 @@ class SegmentDirections(Term):
         self.weight = weight
         self.parts = list(targets)
         self.frames, self.ends = _segment_layout(robot, tuple(self.parts))
-        self.targets = np.array([targets[p] for p in self.parts], dtype=float).reshape(len(self.parts), 3)
+        self.targets = np.array([_unit_vector(targets[p], f"the target of {p}") for p in self.parts]
+                                ).reshape(len(self.parts), 3)
         self.body_moves = _body_moves(robot)
 
     def _segments(self, config: Configuration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -158,9 +164,10 @@ class Gaze(Term):
         v = R_e a,     g = (p_t - p_e) / |p_t - p_e|,     e = v - g
         de = -[v]x W_e dq  -  (I - g g^T) / |p_t - p_e| (J_t - J_e) dq       (J_t = 0 for a fixed point)
 
-    A target frame is looked at, not moved to be seen: by default J_t is left out (the head follows the hand,
-    the hand does what the score says), so the Jacobian is that of the target held where it is at this iterate;
-    `pull_target=True` keeps J_t (then both may move, e.g. to bring a held object into view).
+    A target frame is looked at, not moved to be seen: by default the target is held where it is at the current
+    iterate (`refresh`, each accepted step), so its motion is in neither the residual nor the Jacobian and the
+    head follows the hand while the hand does what the score says (at convergence the eye looks at where the
+    hand ended). `pull_target=True` keeps J_t, and both may move (e.g. to bring a held object into view).
     On a robot with a head part the eye is the part's start frame and the axis points to its end frame (the
     head part is the gaze: upright = forward/middle); elsewhere give `eye` (a frame name) and `axis`. Where the
     robot cannot turn the eye, the term still pulls what can (g1's waist yaw turns its head link)."""
@@ -180,19 +187,28 @@ class Gaze(Term):
             self.axis = rel / np.linalg.norm(rel)
         else:
             self.eye = robot.frame_id(eye, "eye frame")
-            if axis is None or np.linalg.norm(axis) < 1e-9:
-                raise RetargetError("the gaze needs a non-zero axis in the eye frame")
-            self.axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+            self.axis = _unit_vector(axis, "the gaze's axis (in the eye frame)")
         if isinstance(target, str):
             self.target_frame, self.point = robot.frame_id(target, "target frame"), None
         else:
-            self.target_frame, self.point = None, np.asarray(target, dtype=float).reshape(3)
+            self.target_frame, self.point = None, _vector3(target, "the gaze's target point")
+
+    def refresh(self, config: Configuration) -> None:
+        """Hold a target frame where it is at this iterate (unless it is pulled), for the rest of the solve."""
+        if self.target_frame is not None and not self.pull_target:
+            config.state[self] = config.position(self.target_frame).copy()
+            config.cache.pop(self, None)
 
     def _parts(self, config: Configuration) -> tuple[np.ndarray, np.ndarray, float]:
         """(v, g, |p_t - p_e|) at config, kept there."""
         got = config.cache.get(self)
         if got is None:
-            target = self.point if self.target_frame is None else config.position(self.target_frame)
+            if self.target_frame is None:
+                target = self.point
+            else:
+                target = config.state.get(self)
+                if target is None:
+                    target = config.position(self.target_frame)
             d = target - config.position(self.eye)
             dist = float(np.linalg.norm(d))
             got = config.cache[self] = (config.rotation(self.eye) @ self.axis, d / dist, dist)
@@ -204,12 +220,32 @@ class Gaze(Term):
         return v - g
 
     def jacobian(self, config: Configuration) -> np.ndarray:
-        """-[v]x W_e - (I - g g^T)/|d| (J_t - J_e), J_t = 0 unless the target frame is pulled."""
+        """-[v]x W_e - (I - g g^T)/|d| (J_t - J_e), J_t = 0 unless the target frame is pulled (a held target
+        frame does not move with q; before any refresh the Jacobian is that of the target held where it is)."""
         v, g, dist = self._parts(config)
         je = config.frame_jacobian(self.eye)
         pulled = self.target_frame is not None and self.pull_target
         rel = config.frame_jacobian(self.target_frame)[:3] - je[:3] if pulled else -je[:3]
         return -cross_matrix_rows(v[None, :])[0] @ je[3:] - (_EYE3 - np.outer(g, g)) / dist @ rel
+
+
+def _vector3(value, what: str) -> np.ndarray:
+    """Three finite numbers as a vector, or a RetargetError naming what they were for."""
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise RetargetError(f"{what} must be three numbers, got {value!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise RetargetError(f"{what} must be three finite numbers, got {value!r}")
+    return v
+
+
+def _unit_vector(value, what: str) -> np.ndarray:
+    """A non-zero 3-vector, normalised."""
+    v = _vector3(value, what)
+    if np.linalg.norm(v) < 1e-9:
+        raise RetargetError(f"{what} must not be zero")
+    return v / np.linalg.norm(v)
 
 
 @lru_cache(maxsize=256)
