@@ -371,6 +371,63 @@ def _cmd_servos_scan(args) -> int:
 
 COMMANDS += [_add_stream, _add_servos]
 
+# --- corpus: batch ---
+
+
+def _add_batch(sub) -> None:
+    """`retarget batch INPUTS... --robots A,B -o OUT_DIR [...]`, or `retarget batch --report OUT_DIR`."""
+    from .observe import METHODS as OBSERVE_METHODS
+    from .plan import METHODS
+
+    p = sub.add_parser("batch", help="a corpus of takes onto several robots on Dask (resumable, with an index)")
+    p.add_argument("inputs", nargs="*", help="capture or score files, or folders of them (searched recursively)")
+    p.add_argument("--robots", help="comma-separated robot names or TOMLs, e.g. g1,talos")
+    p.add_argument("-o", "--output", metavar="OUT_DIR", help="folder for the outputs, index.sqlite, dictionary.sqlite")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://host:8786 "
+                                                          "(default: a LocalCluster on this machine)")
+    p.add_argument("--workers", type=_number_in(int, 1, 4096, "a number of workers (1 to 4096)"),
+                   help="LocalCluster worker processes (default: one per core)")
+    p.add_argument("--method", choices=OBSERVE_METHODS, default="paper", help="key-frame method (default paper)")
+    p.add_argument("--rate", type=RATE_HZ, default=100.0, help="trajectory rate in Hz (default 100)")
+    p.add_argument("--plan-method", choices=METHODS, default="ruckig", help="planner (default ruckig)")
+    p.add_argument("--marker-map", metavar="FILE", help="C3D marker -> joint map, JSON (default: Plug-in Gait)")
+    p.add_argument("--report", metavar="OUT_DIR", help="summarise the run in OUT_DIR instead of running one")
+    p.set_defaults(func=_cmd_batch)
+
+
+def _cmd_batch(args) -> int:
+    """Run the corpus (or print a run's report); list the failures; 1 when some take failed."""
+    from .batch import Settings, check_settings, connect, find_takes, report, run_batch
+    from .errors import InputError
+
+    if args.report:
+        if args.inputs or args.output:
+            raise InputError("--report takes only the run's OUT_DIR", field="--report")
+        print(report(args.report))
+        return 0
+    if not args.inputs:
+        raise InputError("give the takes to run (files or folders)", field="INPUTS")
+    if not args.output:
+        raise InputError("give the output folder", field="-o")
+    if args.scheduler and args.workers:
+        raise InputError("--workers is for the LocalCluster; a --scheduler's cluster has its own", field="--workers")
+    settings = Settings(robots=tuple(r.strip() for r in (args.robots or "").split(",") if r.strip()),
+                        method=args.method, rate_hz=args.rate, plan_method=args.plan_method,
+                        marker_map=args.marker_map)
+    check_settings(settings)
+    takes = find_takes(args.inputs, args.output)
+    with connect(args.scheduler, args.workers) as client:
+        print(f"dashboard: {client.dashboard_link}", flush=True)
+        summary = run_batch(takes, args.output, settings, client, progress=sys.stdout.isatty())
+    for take, robot, error in summary.failures:
+        print(f"failed: {take}{f' ({robot})' if robot else ''}: {error}")
+    print(f"{args.output}: {summary.ran} takes run, {summary.skipped} done before, {len(summary.failures)} failed, "
+          f"{summary.transitions} transitions in the dictionary, {summary.seconds:.1f} s")
+    return summary.exit_status
+
+
+COMMANDS.append(_add_batch)
+
 # --- demo and bench ---
 
 

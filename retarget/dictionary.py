@@ -35,7 +35,7 @@ import numpy as np
 
 from .errors import InputError
 from .motion import Motion
-from .notation import SEGMENTS, Score, Symbol
+from .notation import SEGMENTS, Direction, Level, Score, Symbol
 from .observe import encode
 from .observe.directions import part_tracks
 
@@ -72,6 +72,12 @@ class StoredPath:
 def _state(symbol: Symbol) -> str:
     """The stored spelling of a state."""
     return f"{symbol.direction.value}/{symbol.level.value}"
+
+
+def _symbol(state: str) -> Symbol:
+    """A state from its stored spelling ("right/middle")."""
+    direction, _, level = state.partition("/")
+    return Symbol(Direction(direction), Level(level))
 
 
 def _unit_rows(v: np.ndarray) -> np.ndarray:
@@ -147,31 +153,57 @@ class MotionDictionary:
 
     def observe(self, part: str, from_state: Symbol, to_state: Symbol, directions: np.ndarray) -> int:
         """Add one observed path: merge it into the closest stored path within merge_deg, else store it; its id."""
+        return self.merge([ObservedPath(part, from_state, to_state, np.asarray(directions, dtype=float))])[0]
+
+    def merge(self, observed: Iterable["ObservedPath"]) -> list[int]:
+        """Add observed paths in order, all in one transaction (all or none of them are stored); their row ids.
+
+        The reduce step of learning a corpus in parallel: workers find the paths of their takes (observed_paths),
+        one process merges them here, in a fixed order, so the result does not depend on which worker was first.
+        """
         if self.readonly:
             raise InputError("motion dictionary opened read-only", path=self.path)
-        d = np.asarray(directions, dtype=float)
-        if d.shape != (self.samples, 3) or not np.all(np.isfinite(d)) or np.any(np.linalg.norm(d, axis=1) < 1e-9):
-            raise ValueError(f"a path must be {self.samples} finite non-zero directions, got shape {d.shape}")
-        d = _unit_rows(d)
+        checked = [(o, self._checked(o.directions)) for o in observed]   # every path checked before any is stored
         self._db.execute("BEGIN IMMEDIATE")   # another learner cannot change the paths between read and write
         try:
-            stored = self.paths(part, from_state, to_state)
-            distances = [mean_angle_deg(s.directions, d) for s in stored]
-            if distances and min(distances) <= self.merge_deg:
-                best = stored[int(np.argmin(distances))]
-                mean = _unit_rows((best.count * best.directions + d) / (best.count + 1))
-                self._db.execute("UPDATE paths SET count = ?, directions = ? WHERE id = ?",
-                                 (best.count + 1, json.dumps(mean.tolist()), best.id))
-                row = best.id
-            else:
-                row = int(self._db.execute(
-                    "INSERT INTO paths (part, from_state, to_state, count, directions) VALUES (?, ?, ?, 1, ?)",
-                    (part, _state(from_state), _state(to_state), json.dumps(d.tolist()))).lastrowid)
+            rows = [self._add(o.part, o.from_state, o.to_state, d) for o, d in checked]
         except BaseException:
             self._db.execute("ROLLBACK")
             raise
         self._db.execute("COMMIT")
-        return row
+        return rows
+
+    def _checked(self, directions: np.ndarray) -> np.ndarray:
+        """A path's directions as unit rows; ValueError unless they are `samples` finite non-zero vectors."""
+        d = np.asarray(directions, dtype=float)
+        if d.shape != (self.samples, 3) or not np.all(np.isfinite(d)) or np.any(np.linalg.norm(d, axis=1) < 1e-9):
+            raise ValueError(f"a path must be {self.samples} finite non-zero directions, got shape {d.shape}")
+        return _unit_rows(d)
+
+    def _add(self, part: str, from_state: Symbol, to_state: Symbol, d: np.ndarray) -> int:
+        """Merge one checked path into the closest stored one within merge_deg, else store it (in a transaction)."""
+        stored = self.paths(part, from_state, to_state)
+        distances = [mean_angle_deg(s.directions, d) for s in stored]
+        if distances and min(distances) <= self.merge_deg:
+            best = stored[int(np.argmin(distances))]
+            mean = _unit_rows((best.count * best.directions + d) / (best.count + 1))
+            self._db.execute("UPDATE paths SET count = ?, directions = ? WHERE id = ?",
+                             (best.count + 1, json.dumps(mean.tolist()), best.id))
+            return best.id
+        return int(self._db.execute(
+            "INSERT INTO paths (part, from_state, to_state, count, directions) VALUES (?, ?, ?, 1, ?)",
+            (part, _state(from_state), _state(to_state), json.dumps(d.tolist()))).lastrowid)
+
+
+@dataclass
+class ObservedPath:
+    """One transition of one part as a capture showed it: the map step's output, plain data that pickles to and
+    from a worker. directions: [S, 3] body-frame directions at S equal time fractions of the transition."""
+
+    part: str
+    from_state: Symbol
+    to_state: Symbol
+    directions: np.ndarray
 
 
 def resample_path(times: np.ndarray, directions: np.ndarray, valid: np.ndarray, t0: float, t1: float,
@@ -187,24 +219,40 @@ def resample_path(times: np.ndarray, directions: np.ndarray, valid: np.ndarray, 
     return None if np.any(norm < 1e-6) else v / norm
 
 
-def observe_score(dictionary: MotionDictionary, score: Score, times: np.ndarray,
-                  directions: dict[str, np.ndarray], confidence: dict[str, np.ndarray]) -> int:
-    """Add every transition of a score's direction parts, with the observed directions between its key frames."""
-    added = 0
+def observed_paths(score: Score, times: np.ndarray, directions: dict[str, np.ndarray],
+                   confidence: dict[str, np.ndarray], samples: int = SAMPLES) -> list[ObservedPath]:
+    """Every transition of a score's direction parts, with the observed directions between its key frames."""
+    found = []
     for part in SEGMENTS:
         entries = [e for e in score.parts.get(part, []) if e.symbol is not None]
         if part not in directions:
             continue
         valid = confidence.get(part, np.ones(len(times))) > 0
         for before, after in zip(entries, entries[1:]):
-            path = resample_path(times, directions[part], valid, before.end, after.end, dictionary.samples)
+            path = resample_path(times, directions[part], valid, before.end, after.end, samples)
             if path is None:
                 logger.info("%s: no valid frames between %.2f s and %.2f s; transition skipped",
                             part, before.end, after.end)
                 continue
-            dictionary.observe(part, before.symbol, after.symbol, path)
-            added += 1
-    return added
+            found.append(ObservedPath(part, before.symbol, after.symbol, path))
+    return found
+
+
+def paths_to_json(paths: Iterable[ObservedPath]) -> str:
+    """Observed paths as JSON text [[part, from, to, [[x, y, z] * S]], ...], states spelled as stored."""
+    return json.dumps([[p.part, _state(p.from_state), _state(p.to_state), np.asarray(p.directions).tolist()]
+                       for p in paths])
+
+
+def paths_from_json(text: str) -> list[ObservedPath]:
+    """Observed paths back from `paths_to_json`'s text."""
+    return [ObservedPath(part, _symbol(a), _symbol(b), np.array(d, dtype=float)) for part, a, b, d in json.loads(text)]
+
+
+def observe_score(dictionary: MotionDictionary, score: Score, times: np.ndarray,
+                  directions: dict[str, np.ndarray], confidence: dict[str, np.ndarray]) -> int:
+    """Add every transition of a score's direction parts, with the observed directions between its key frames."""
+    return len(dictionary.merge(observed_paths(score, times, directions, confidence, dictionary.samples)))
 
 
 def learn(captures: Iterable[Motion], dictionary: MotionDictionary | str | Path,

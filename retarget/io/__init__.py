@@ -13,7 +13,7 @@ SCORE_FORMATS = ("retarget", "labaneditor", "gesturebot")
 
 
 def read_capture(path: str | Path, **options) -> Motion:
-    """Read a capture (.csv Kinect v2, .bvh, .npz Motion) into a Motion."""
+    """Read a capture (.csv Kinect v2, .bvh, .c3d, .npz Motion) into a Motion; `options` go to the format's reader."""
     path = Path(path)
     if not path.is_file():
         raise InputError("no such file", path=path)
@@ -24,10 +24,13 @@ def read_capture(path: str | Path, **options) -> Motion:
     if suffix == ".bvh":
         from . import bvh
         return bvh.read(path, **options)
+    if suffix == ".c3d":
+        from . import c3d
+        return c3d.read(path, **options)
     if suffix == ".npz":
         from . import motion_npz
         return motion_npz.read(path)
-    raise InputError(f"unknown capture format '{suffix}' (expected .csv, .bvh or .npz)", path=path)
+    raise InputError(f"unknown capture format '{suffix}' (expected .csv, .bvh, .c3d or .npz)", path=path)
 
 
 def _score_module(fmt: str):
