@@ -266,12 +266,12 @@ class _Problem:
             dq = solve_qp(H, g, G, np.maximum(h, 0.0), lb, ub, self.solver)
         return dq
 
-    def backtrack(self, at: _Iterate, jac: np.ndarray, dq: np.ndarray, pred: float,
+    def backtrack(self, at: _Iterate, jac: np.ndarray, dq: np.ndarray, step: float, pred: float,
                   data: pin.Data) -> tuple[_Iterate, float, float] | None:
         """(trial, alpha, rho): the longest step a dq (a = 1, 0.3, 0.09, ...) whose actual decrease is at least 1e-4
         of the model's (restoring feasibility: less violation, or as little and cheaper) and that every constraint
-        admits; None when none down to 1e-9 rad is. The trial's kinematics are in `data`."""
-        step = float(np.abs(dq).max())
+        admits; None when none down to 1e-9 rad is (step: dq's largest entry). The trial's kinematics are in
+        `data`."""
         alpha, model = 1.0, pred
         while alpha * step > 1e-9:
             trial = self.evaluate(at.config.q + alpha * dq, data)
@@ -331,7 +331,7 @@ def solve_pose(robot: RobotModel, terms: Sequence[Term], constraints: Sequence[C
         if step < 1e-10 or (not at.violation and pred <= o.tol + o.rtol * at.cost):
             converged = not at.violation
             break
-        found = problem.backtrack(at, jac, dq, pred, spare)
+        found = problem.backtrack(at, jac, dq, step, pred, spare)
         if found is None:   # no shortening of the step is accepted: stationary at this resolution
             converged = not at.violation
             break

@@ -69,8 +69,7 @@ class SegmentDirections(Term):
         self.weight = weight
         self.parts = list(targets)
         self.frames, self.ends = _segment_layout(robot, tuple(self.parts))
-        self.targets = np.array([_unit_vector(targets[p], f"the target of {p}") for p in self.parts]
-                                ).reshape(len(self.parts), 3)
+        self.targets = _unit_rows([targets[p] for p in self.parts], self.parts)
         self.body_moves = _body_moves(robot)
 
     def _segments(self, config: Configuration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -238,6 +237,20 @@ def _vector3(value, what: str) -> np.ndarray:
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise RetargetError(f"{what} must be three finite numbers, got {value!r}")
     return v
+
+
+def _unit_rows(values: list, parts: list[str]) -> np.ndarray:
+    """[P, 3] unit rows of the parts' target directions (normalised), or a RetargetError naming the first bad one."""
+    try:
+        rows = np.array(values, dtype=float).reshape(len(parts), 3)
+    except (TypeError, ValueError):
+        rows = None
+    norms = None if rows is None else np.linalg.norm(rows, axis=1)
+    if rows is None or not np.all(np.isfinite(norms)) or np.any(norms < 1e-9):
+        for part, value in zip(parts, values):
+            _unit_vector(value, f"the target of {part}")
+        raise RetargetError(f"the targets of {', '.join(parts)} must be three numbers each")
+    return rows / norms[:, None]
 
 
 def _unit_vector(value, what: str) -> np.ndarray:
