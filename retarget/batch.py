@@ -51,7 +51,6 @@ import json
 import logging
 import os
 import socket
-import sqlite3
 import sys
 import tempfile
 import threading
@@ -68,6 +67,7 @@ from distributed.diagnostics.progressbar import TextProgressBar
 from .decode import Decoder, KeyPoses
 from .dictionary import MotionDictionary, observed_paths, paths_from_json, paths_to_json
 from .errors import InputError, RetargetError
+from .files import open_sqlite
 from .io import write_score
 from .io.c3d import read_marker_map
 from .io.keyposes import write_keyposes
@@ -322,21 +322,8 @@ class Index:
 
     def __init__(self, path: str | Path, readonly: bool = False) -> None:
         self.path = Path(path)
-        if readonly and not self.path.is_file():
-            raise InputError("no batch index here (run `retarget batch` first)", path=self.path)
-        try:
-            if readonly:
-                self._db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True)
-            else:
-                self.path.parent.mkdir(parents=True, exist_ok=True)
-                self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
-                self._db.execute("PRAGMA journal_mode=WAL")
-                self._db.executescript(_SCHEMA)
-                self._db.executemany("INSERT OR IGNORE INTO meta (key, value) VALUES (?, ?)",
-                                     [("format", FORMAT), ("version", str(VERSION))])
-            meta = dict(self._db.execute("SELECT key, value FROM meta").fetchall())
-        except sqlite3.DatabaseError as exc:
-            raise InputError(f"not a batch index ({exc})", path=self.path) from None
+        self._db, meta = open_sqlite(self.path, _SCHEMA, {"format": FORMAT, "version": str(VERSION)}, readonly,
+                                     "batch index", "no batch index here (run `retarget batch` first)")
         if meta.get("format") != FORMAT or meta.get("version") != str(VERSION):
             raise InputError(f"not a version {VERSION} batch index", path=self.path)
 

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import json
 import logging
-import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -34,6 +33,7 @@ from typing import Iterable
 import numpy as np
 
 from .errors import InputError
+from .files import open_sqlite
 from .motion import Motion
 from .notation import SEGMENTS, Direction, Level, Score, Symbol
 from .observe import encode
@@ -98,23 +98,11 @@ class MotionDictionary:
                  merge_deg: float = MERGE_DEG) -> None:
         self.path = Path(path)
         self.readonly = readonly
-        if readonly and not self.path.is_file():
-            raise InputError("no such motion dictionary", path=self.path)
-        try:
-            if readonly:
-                self._db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True)
-            else:
-                self.path.parent.mkdir(parents=True, exist_ok=True)
-                # autocommit mode: observe() takes the write lock itself (BEGIN IMMEDIATE) for its read-modify-write
-                self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
-                self._db.execute("PRAGMA journal_mode=WAL")
-                self._db.executescript(_SCHEMA)
-                self._db.executemany("INSERT OR IGNORE INTO meta (key, value) VALUES (?, ?)", [
-                    ("format", FORMAT), ("version", str(VERSION)), ("samples", str(int(samples))),
-                    ("merge_deg", repr(float(merge_deg)))])
-            meta = dict(self._db.execute("SELECT key, value FROM meta").fetchall())
-        except sqlite3.DatabaseError as exc:
-            raise InputError(f"not a motion dictionary ({exc})", path=self.path) from None
+        # autocommit mode: observe() takes the write lock itself (BEGIN IMMEDIATE) for its read-modify-write
+        self._db, meta = open_sqlite(self.path, _SCHEMA, {"format": FORMAT, "version": str(VERSION),
+                                                          "samples": str(int(samples)),
+                                                          "merge_deg": repr(float(merge_deg))},
+                                     readonly, "motion dictionary", "no such motion dictionary")
         if meta.get("format") != FORMAT:
             raise InputError("not a motion dictionary (no retarget.dictionary format tag)", path=self.path)
         if meta.get("version") != str(VERSION):

@@ -8,6 +8,7 @@ import json
 import math
 import os
 import re
+import sqlite3
 import sys
 import tempfile
 from contextlib import contextmanager
@@ -89,3 +90,27 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     """Write `text` to `path` atomically."""
     with atomic_open(path, "w", encoding="utf-8") as handle:
         handle.write(text)
+
+
+def open_sqlite(path: str | Path, schema: str, meta: dict[str, str], readonly: bool, what: str,
+                missing: str) -> tuple[sqlite3.Connection, dict[str, str]]:
+    """An SQLite file with a `meta(key, value)` table, and that table as a dict.
+
+    Read-only: the file must exist (else InputError `missing`). Read-write: autocommit (a writer takes its locks
+    itself) in WAL mode, `schema` run and `meta` inserted where the file is new. A file SQLite cannot read is an
+    InputError "not a <what>" naming it."""
+    path = Path(path)
+    if readonly and not path.is_file():
+        raise InputError(missing, path=path)
+    try:
+        if readonly:
+            db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            db = sqlite3.connect(path, timeout=30.0, isolation_level=None)
+            db.execute("PRAGMA journal_mode=WAL")
+            db.executescript(schema)
+            db.executemany("INSERT OR IGNORE INTO meta (key, value) VALUES (?, ?)", list(meta.items()))
+        return db, dict(db.execute("SELECT key, value FROM meta").fetchall())
+    except sqlite3.DatabaseError as exc:
+        raise InputError(f"not a {what} ({exc})", path=path) from None
