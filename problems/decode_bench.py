@@ -111,12 +111,14 @@ def reachable_pairs(robot: RobotModel, side: str, collider: SelfCollision | None
     return clear, within_margin - clear
 
 
-def library_targets(robot: RobotModel) -> list[list[tuple[dict, dict, float]]]:
-    """Per gesture, per key time: (targets, own symbols, torso yaw) as the decoder sees them."""
+def library_targets(robot: RobotModel, in_between: bool = True) -> list[list[tuple[dict, dict, float]]]:
+    """Per gesture, per key time: (targets, own symbols, torso yaw) as the decoder sees them (in_between=False:
+    moving parts held at their previous state, the whole-body key poses decoded before each part kept its own
+    timeline)."""
     out = []
     for path in sorted(LIBRARY.glob("*.json")):
         score = read_score(path)
-        targets = (targets_at(score, robot.parts, t) for t in score.times())
+        targets = (targets_at(score, robot.parts, t, in_between=in_between) for t in score.times())
         out.append([(tg.directions, tg.own, tg.yaw) for tg in targets])
     return out
 
@@ -296,6 +298,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--samples", type=int, default=40000, help="joint-space samples per arm for reachability")
     ap.add_argument("--placo", default="g1", help="robots to run the placo baseline on ('' for none, 'all')")
     ap.add_argument("--solver", default=None, help="QP solver for the decoder")
+    ap.add_argument("--held", action="store_true",
+                    help="library targets with moving parts held at their previous state (the targets before "
+                         "in-between directions, to compare decoders like with like)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)
     if not LIBRARY.is_dir():
@@ -315,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         reach = {s: reachable_pairs(robot, s, collider, args.samples, rng) for s in sides}
         t_reach = time.perf_counter() - t0
         margin = collider.margin if collider else 0.0
-        library = library_targets(robot)
+        library = library_targets(robot, in_between=not args.held)
         pairs = {s: pair_targets(robot, s) for s in sides}
         print(f"{name}: {robot.dof} DOF, parts {', '.join(robot.parts)}, solver {decoder.solver}, "
               f"{len(collider.pairs) if collider else 0} collision pairs, decoder set-up {t_setup:.2f} s; reachable pairs "
