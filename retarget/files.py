@@ -1,6 +1,7 @@
 """Plain file helpers, at the ground of the import graph: reading text, JSON and TOML inputs with one clear error
-(file, line) for a missing, unreadable or malformed file, and atomic output (write to a temporary file beside
-the target, then rename, so no half-written file remains)."""
+(file, line) for a missing, unreadable or malformed file; output the way a Unix tool writes it (atomic replace
+of regular files with the umask's mode, written through devices, FIFOs and symbolic links, "-" for standard
+output); SQLite files with a format tag."""
 
 from __future__ import annotations
 
@@ -9,8 +10,10 @@ import math
 import os
 import re
 import sqlite3
+import stat
 import sys
 import tempfile
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any, Iterator
@@ -63,27 +66,61 @@ def finite_number(text: str, path: str | Path | None = None, line: int | None = 
     return value
 
 
+STDOUT = "-"   # an output path meaning standard output, as Unix tools take it
+_UMASK_LOCK = threading.Lock()
+
+
 @contextmanager
 def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
-    """Open a temporary file for writing; on success it replaces `path`, on error it is removed."""
+    """Open an output for writing the way a Unix tool does, so that no half-written file is ever left.
+
+    - "-": standard output (text or binary as `mode` says); it stays open.
+    - An existing device, FIFO or socket (e.g. /dev/null): opened and written through; nothing is replaced.
+    - A symbolic link: what it points to is written (as below); the link stays a link.
+    - A regular file, new or existing: written to a temporary file beside it, then renamed over it; on any error
+      the temporary file is removed and an existing file is left as it was. The file keeps the mode of the file
+      it replaces, or gets 0666 less the umask where it is new (as `open` would give it).
+    """
+    if str(path) == STDOUT:
+        stream = sys.stdout.buffer if "b" in mode else sys.stdout
+        yield stream
+        stream.flush()
+        return
     path = Path(path)
-    if path.is_dir():
+    target = Path(os.path.realpath(path)) if path.is_symlink() else path
+    if target.is_dir():
         raise InputError("is a directory, not an output file", path=path)
+    if target.exists() and not stat.S_ISREG(target.stat().st_mode):
+        try:
+            with open(target, mode, **kwargs) as handle:
+                yield handle
+        except OSError as exc:
+            raise InputError(f"cannot write ({exc.strerror})", path=path) from None
+        return
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     except OSError as exc:
         raise InputError(f"cannot write here ({exc.strerror})", path=path) from None
     try:
         with os.fdopen(fd, mode, **kwargs) as handle:
             yield handle
-        os.replace(tmp, path)
+        os.chmod(tmp, stat.S_IMODE(target.stat().st_mode) if target.exists() else 0o666 & ~_umask())
+        os.replace(tmp, target)
     except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
         if isinstance(exc, OSError):
             raise InputError(f"cannot write ({exc.strerror})", path=path) from None
         raise
+
+
+def _umask() -> int:
+    """The process's umask (read by setting it and setting it back, under a lock)."""
+    with _UMASK_LOCK:
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return mask
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
