@@ -42,12 +42,16 @@ def read_json(path: str | Path) -> Any:
         return json.loads(read_text(path))
     except json.JSONDecodeError as exc:
         raise InputError(f"not valid JSON ({exc.msg})", path=path, line=exc.lineno) from None
+    except RecursionError:
+        raise InputError("not a JSON file this program reads (nested too deeply)", path=path) from None
 
 
 def read_toml(path: str | Path) -> dict:
     """A TOML file's content; InputError naming the line where it is malformed."""
     try:
         return tomllib.loads(read_text(path))
+    except RecursionError:
+        raise InputError("not a TOML file this program reads (nested too deeply)", path=path) from None
     except tomllib.TOMLDecodeError as exc:
         found = re.search(r"line (\d+)", str(exc))
         raise InputError(f"malformed TOML ({exc})", path=path,

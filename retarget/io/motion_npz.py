@@ -16,6 +16,8 @@ beside the target, then a rename), so a failed write leaves no half-written file
 
 from __future__ import annotations
 
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -33,15 +35,38 @@ def write(motion: Motion, path: str | Path) -> None:
                             up_axis=np.array(motion.up_axis), source=np.array(motion.source))
 
 
+MAX_COORDINATE_M = 1000.0   # a person is not a kilometre wide: larger coordinates are a unit or file error
+MAX_SPAN_S = 24 * 3600.0    # a capture within a day
+
+
 def read(path: str | Path) -> Motion:
-    """Load a Motion saved with `write`; InputError naming the file if it is not one."""
+    """Load a Motion saved with `write`; InputError naming the file (and array) where it is not one, or holds
+    what no capture does (coordinates beyond a kilometre, NaN where the joint is tracked, times beyond a day)."""
     try:
         data = np.load(path, allow_pickle=False)
         if not isinstance(data, np.lib.npyio.NpzFile):  # a bare .npy array, not an archive of named arrays
             raise ValueError("a single array, not an archive of named arrays")
         with data:
-            return Motion(positions=data["positions"], times=data["times"],
-                          confidence=data["confidence"], joints=[str(j) for j in data["joints"]],
-                          up_axis=str(data["up_axis"]), source=str(path))
-    except (OSError, KeyError, ValueError) as exc:
-        raise InputError(f"not a retarget motion file ({exc})", path=path) from None
+            motion = Motion(positions=data["positions"], times=data["times"],
+                            confidence=data["confidence"], joints=[str(j) for j in np.atleast_1d(data["joints"])],
+                            up_axis=str(data["up_axis"]), source=str(path))
+    except (OSError, KeyError, ValueError, TypeError, EOFError, NotImplementedError, zipfile.BadZipFile,
+            zlib.error) as exc:
+        raise InputError(f"not a retarget motion file ({type(exc).__name__}: {exc})", path=path) from None
+    _check_physical(motion, path)
+    return motion
+
+
+def _check_physical(motion: Motion, path: str | Path) -> None:
+    """Refuse values no capture holds, naming the array."""
+    tracked = motion.confidence > 0
+    if not np.all(np.isfinite(motion.positions[tracked])):
+        raise InputError("NaN or infinite position of a tracked joint", path=path, field="positions")
+    if np.any(np.abs(np.nan_to_num(motion.positions[tracked])) > MAX_COORDINATE_M):
+        raise InputError(f"coordinates beyond {MAX_COORDINATE_M:g} m", path=path, field="positions")
+    if not (np.all(np.isfinite(motion.confidence)) and np.all((motion.confidence >= 0) & (motion.confidence <= 1))):
+        raise InputError("confidence must lie in [0, 1]", path=path, field="confidence")
+    if not np.all(np.isfinite(motion.times)) or np.any(np.diff(motion.times) <= 0):
+        raise InputError("times must be finite and increasing", path=path, field="times")
+    if motion.n_frames and motion.times[-1] - motion.times[0] > MAX_SPAN_S:
+        raise InputError(f"the capture spans more than a day ({MAX_SPAN_S:g} s)", path=path, field="times")

@@ -19,6 +19,7 @@ from . import CODECS
 
 PROTOCOLS = tuple(CODECS)   # the protocol names, one per codec
 STOP_POLICIES = ("hold", "torque_off")
+MAX_BAUD = 12_000_000   # beyond every serial servo bus (Dynamixel X series: 4.5 Mbps)
 
 
 @dataclass(frozen=True)
@@ -184,6 +185,8 @@ def parse_servo_map(data: dict, path: str | Path = "<toml>") -> ServoMap:
                          field="servo.stop_policy")
     codec = CODECS[protocol]
     baud = _int_field(servo, "baud", path, "servo", default=codec.default_baud)
+    if not 1200 <= baud <= MAX_BAUD:
+        raise InputError(f"baud must be between 1200 and {MAX_BAUD}, got {baud}", path=path, field="servo.baud")
     entries = servo.get("map")
     if not isinstance(entries, list) or not entries:
         raise InputError("no [[servo.map]] entries", path=path, field="servo.map")

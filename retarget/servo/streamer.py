@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import InputError
 from ..limits import JointLimits
 from ..poses import Trajectory
 from .bus import ServoBus
@@ -38,6 +39,8 @@ log = logging.getLogger(__name__)
 
 SETUP_TIMEOUT = 0.05        # s to wait for a servo's answer before streaming starts
 SPIN = 0.0008               # s before a deadline when the loop stops sleeping and spins
+MAX_STREAM_S = 4 * 3600.0   # the longest stream: its commands are made up front (4 h at 100 Hz, 12 servos: 140 MB)
+MAX_CATCH_UP_S = 60.0       # the longest the velocity limits may take to reach the trajectory's end after it
 
 
 @dataclass
@@ -59,6 +62,9 @@ def commands(traj: Trajectory, servo_map: ServoMap, limits: JointLimits, rate: f
         raise ValueError("rate must be positive")
     n = len(servo_map.servos)
     t0, t1 = float(traj.times[0]), float(traj.times[-1])
+    if not t1 - t0 <= MAX_STREAM_S:
+        raise InputError(f"the trajectory lasts {t1 - t0:.6g} s: longer than {MAX_STREAM_S:g} s is not streamed",
+                         field="time")
     steps = int(math.floor((t1 - t0) * rate + 1e-9))
     grid = t0 + np.arange(steps + 1) / rate
     if grid[-1] < t1 - 1e-9:
@@ -78,22 +84,29 @@ def commands(traj: Trajectory, servo_map: ServoMap, limits: JointLimits, rate: f
     clamped = int(np.count_nonzero(np.abs(inside - q) > half_tick))   # by more than rounding to a tick
     if clamped:
         log.warning("%d joint samples were outside the joint or servo limits and were clamped", clamped)
-    limited, slowed = _rate_limit(inside, limits.velocity / rate)
+    limited, slowed = _rate_limit(inside, limits.velocity / rate, int(MAX_CATCH_UP_S * rate))
     times = t0 + np.arange(len(limited)) / rate
     times[: len(grid)] = grid[: len(limited)]
     ticks = np.array([servo_map.to_ticks(row) for row in limited], dtype=np.int64)
     return Commands(times, limited, ticks, clamped, slowed, missing)
 
 
-def _rate_limit(q: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, int]:
-    """Rows of q with each step clipped to `step`, extended until the last row is reached."""
+def _rate_limit(q: np.ndarray, step: np.ndarray, max_extra: int) -> tuple[np.ndarray, int]:
+    """Rows of q with each step clipped to `step`, extended until the last row is reached, by at most `max_extra`
+    rows (counted first, so a velocity limit near zero is an error, not a loop without end)."""
     out = [q[0].copy()]
     slowed = 0
     for row in q[1:]:
         delta = np.clip(row - out[-1], -step, step)
         slowed += int(np.count_nonzero(np.abs(delta - (row - out[-1])) > 1e-12))
         out.append(out[-1] + delta)
-    while np.any(np.abs(q[-1] - out[-1]) > 1e-12):
+    gap = np.abs(q[-1] - out[-1])
+    extra = int(np.max(np.ceil(np.where(gap > 1e-12, gap / step, 0.0)))) if len(gap) else 0
+    if extra > max_extra:
+        raise InputError(f"the velocity limits ({float(np.min(step)):.3g} rad per period at the slowest) would take "
+                         f"{extra} periods past the trajectory's end to reach it (at most {max_extra})",
+                         field="limits.velocity")
+    for _ in range(extra):
         out.append(out[-1] + np.clip(q[-1] - out[-1], -step, step))
     return np.array(out), slowed
 

@@ -1,0 +1,130 @@
+"""Hostile input ends in one clear error (issue 10's classes fixed so far): nesting that would exhaust the
+recursion, corrupt or absurd motion archives, absurd baud rates, trajectories no stream should allocate, and
+velocity limits that would make the streamer's catch-up loop endless."""
+
+from __future__ import annotations
+
+import io
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from retarget.cli import main
+from retarget.errors import InputError
+from retarget.io import motion_npz, write_score
+from retarget.motion import KINECT_JOINTS, Motion
+from retarget.notation import Entry, Score, Symbol
+from retarget.poses import Trajectory
+from retarget.servo.config import load_servo_map, servo_joint_limits
+from retarget.servo.streamer import commands
+
+DATA = Path(__file__).parent / "data"
+
+
+def one_line_error(capsys, argv: list[str]) -> str:
+    """Run the CLI; it must exit 2 with exactly one line on stderr (returned)."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("retarget: error: "), err
+    return err[0]
+
+
+@pytest.mark.parametrize("depth", [100_000])
+def test_deeply_nested_json_is_an_error_not_a_recursion(tmp_path, capsys, depth):
+    path = tmp_path / "deep.json"
+    path.write_text("[" * depth + "]" * depth)
+    for argv in (["convert", str(path), "-o", str(tmp_path / "x.json"), "--format", "retarget"],
+                 ["plan", str(path), "--robot", "g1", "-o", str(tmp_path / "x.csv")]):
+        assert "nested too deeply" in one_line_error(capsys, argv)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["deep.json"]
+
+
+def test_deeply_nested_toml_is_an_error(tmp_path, capsys):
+    path = tmp_path / "deep.toml"
+    path.write_text("a = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    score = tmp_path / "score.json"
+    write_score(Score(parts={"left_forearm": [Entry(0.0, 1.0, Symbol("left", "middle"))]}), score)
+    assert "nested too deeply" in one_line_error(capsys, ["decode", str(score), "--robot", str(path),
+                                                         "-o", str(tmp_path / "k.json")])
+
+
+def motion(frames: int = 4) -> Motion:
+    """A small valid motion."""
+    rng = np.random.default_rng(0)
+    return Motion(positions=rng.normal(size=(frames, len(KINECT_JOINTS), 3)), times=np.arange(frames) / 30.0,
+                  joints=list(KINECT_JOINTS))
+
+
+def archive(**arrays) -> bytes:
+    """An .npz archive of the given arrays."""
+    out = io.BytesIO()
+    np.savez(out, **arrays)
+    return out.getvalue()
+
+
+def valid_arrays() -> dict:
+    m = motion()
+    return dict(positions=m.positions, times=m.times, confidence=m.confidence, joints=np.array(m.joints),
+                up_axis=np.array("y"), source=np.array(""))
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda: b"", "not a retarget motion file"),
+    (lambda: archive(**valid_arrays())[:200], "not a retarget motion file"),                      # truncated
+    (lambda: archive(**{**valid_arrays(), "positions": np.array(1.0)}), "not a retarget motion file"),  # 0-d
+    (lambda: archive(**{**valid_arrays(), "positions": np.array(["a", "b"])}), "not a retarget motion file"),
+    (lambda: archive(**{**valid_arrays(), "joints": np.array(7)}), "not a retarget motion file"),
+    (lambda: archive(**{**valid_arrays(), "positions": np.full((4, len(KINECT_JOINTS), 3), np.nan)}), "positions"),
+    (lambda: archive(**{**valid_arrays(), "positions": np.full((4, len(KINECT_JOINTS), 3), 1e308)}), "positions"),
+    (lambda: archive(**{**valid_arrays(), "times": np.array([0.0, 1.0, 2e9, 3e9])}), "more than a day"),
+    (lambda: archive(**{**valid_arrays(), "times": np.array([0.0, 1.0, 1.0, 2.0])}), "increasing"),
+])
+def test_corrupt_or_absurd_motion_archives_are_one_line_errors(tmp_path, make, words):
+    path = tmp_path / "bad.npz"
+    path.write_bytes(make())
+    with pytest.raises(InputError, match=words):
+        motion_npz.read(path)
+
+
+def test_a_corrupt_member_of_a_motion_archive_is_an_error(tmp_path):
+    path = tmp_path / "crc.npz"
+    good = tmp_path / "good.npz"
+    motion_npz.write(motion(), good)
+    raw = bytearray(good.read_bytes())
+    with zipfile.ZipFile(good) as z:
+        info = z.getinfo("positions.npy")
+    raw[info.header_offset + 60 + len(info.filename)] ^= 0xFF   # a byte inside the deflated member
+    path.write_bytes(bytes(raw))
+    with pytest.raises(InputError, match="not a retarget motion file"):
+        motion_npz.read(path)
+    assert np.array_equal(motion_npz.read(good).positions, motion().positions)
+
+
+@pytest.mark.parametrize("baud", [0, -9600, 10**12])
+def test_absurd_baud_rates_are_refused(tmp_path, baud):
+    text = (DATA / "servo_arm3.toml").read_text()
+    path = tmp_path / "rig.toml"
+    path.write_text(text.replace("[servo]\n", f"[servo]\nbaud = {baud}\n", 1) if "baud" not in text else
+                    "\n".join(f"baud = {baud}" if line.startswith("baud") else line for line in text.splitlines()))
+    with pytest.raises(InputError, match="servo.baud"):
+        load_servo_map(path)
+
+
+def test_a_trajectory_lasting_a_billion_seconds_is_not_streamed():
+    rig = load_servo_map(DATA / "servo_arm3.toml")
+    limits = servo_joint_limits(rig)
+    traj = Trajectory(rig.joints, [0.0, 1e9], np.zeros((2, len(rig.joints))))
+    with pytest.raises(InputError, match="longer than"):
+        commands(traj, rig, limits, 100.0)
+
+
+def test_a_velocity_limit_near_zero_is_an_error_not_an_endless_catch_up():
+    rig = load_servo_map(DATA / "servo_arm3.toml")
+    limits = servo_joint_limits(rig)
+    slow = type(limits)(limits.names, limits.lower, limits.upper, np.full(len(limits.names), 1e-300),
+                        limits.acceleration, limits.jerk)
+    traj = Trajectory(rig.joints, [0.0, 0.5], [np.zeros(len(rig.joints)), np.full(len(rig.joints), 0.2)])
+    with pytest.raises(InputError, match="velocity limits"):
+        commands(traj, rig, slow, 100.0)
