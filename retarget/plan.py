@@ -24,6 +24,7 @@ logger = logging.getLogger(__name__)
 
 
 MAX_RATE_HZ = 10000.0  # beyond any servo bus; keeps a typo from allocating gigabytes
+MAX_SPAN_S = 24 * 3600.0   # key poses within a day (longer is a unit or file error, and would not fit in memory)
 
 
 METHODS = ("ruckig", "linear", "cubic")
@@ -109,6 +110,9 @@ def _checked_keyposes(keyposes: KeyPoses, lim: JointLimits) -> np.ndarray:
         raise InputError("NaN or infinite value", field=f"keyposes[{k}]")
     if np.any(np.diff(times) < 0):
         raise InputError("key pose times must not decrease", field="keyposes.time")
+    if times[-1] - times[0] > MAX_SPAN_S:
+        raise InputError(f"key poses span {times[-1] - times[0]:.6g} s: more than a day ({MAX_SPAN_S:g} s)",
+                         field="keyposes.time")
     outside = (q < lim.lower - 1e-9) | (q > lim.upper + 1e-9)
     if outside.any():
         k, d = np.argwhere(outside)[0]
@@ -165,7 +169,10 @@ class _RuckigChain:
         inp.current_position, inp.current_velocity, inp.current_acceleration = start.tolist()
         inp.target_position, inp.target_velocity = q1.tolist(), v1.tolist()
         inp.minimum_duration = max(float(wanted), 0.0)
-        result = self.otg.calculate(inp, out)
+        try:
+            result = self.otg.calculate(inp, out)
+        except (ValueError, RuntimeError) as exc:   # Ruckig's bindings raise on results they have no name for
+            raise RetargetError(f"Ruckig could not plan a segment ({exc})") from None
         if result not in (ruckig.Result.Working, ruckig.Result.Finished):
             raise RetargetError(f"Ruckig could not plan a segment ({result})")
         return float(out.duration)

@@ -128,3 +128,47 @@ def test_a_velocity_limit_near_zero_is_an_error_not_an_endless_catch_up():
     traj = Trajectory(rig.joints, [0.0, 0.5], [np.zeros(len(rig.joints)), np.full(len(rig.joints), 0.2)])
     with pytest.raises(InputError, match="velocity limits"):
         commands(traj, rig, slow, 100.0)
+
+
+@pytest.mark.parametrize("times", [[0.0, 1e9], [0.0, 1e300]])
+def test_key_poses_spanning_more_than_a_day_are_refused(times):
+    from retarget.limits import JointLimits
+    from retarget.plan import plan
+    from retarget.poses import KeyPoses
+    limits = JointLimits(["a"], [-2.0], [2.0], [1.0], [8.0], [80.0])
+    with pytest.raises(InputError, match="more than a day"):
+        plan(KeyPoses("t", ["a"], times, [[0.0], [0.5]]), limits)
+
+
+def test_a_score_the_robot_performs_nothing_of_says_so(caplog):
+    import logging
+
+    from retarget.decode import decode
+    from retarget.robot import RobotModel
+    score = Score(parts={"head": [Entry(0.0, 1.0, Symbol("left_forward", "middle"))]})
+    with caplog.at_level(logging.WARNING, logger="retarget.decode"):
+        kp = decode(score, RobotModel.load("baxter"), collision=False, seed_samples=100)
+    assert any("nothing will move" in rec.getMessage() for rec in caplog.records)
+    assert np.allclose(kp.q, RobotModel.load("baxter").rest)
+
+
+@pytest.mark.parametrize("fmt", ["retarget", "labaneditor", "gesturebot"])
+def test_absurd_score_times_are_refused_by_readers_and_writers(tmp_path, fmt):
+    from retarget.io import read_score, score_to_text
+    far = Score(parts={"left_forearm": [Entry(0.0, 1.0, Symbol("left", "middle")), Entry(1.0, -1e308, Symbol("place", "low"))]})
+    with pytest.raises(InputError, match=r"parts.left_forearm\[1\].end"):
+        score_to_text(far, fmt)
+    path = tmp_path / "far.json"
+    path.write_text('{"format": "retarget.score", "version": 1, "parts": {"left_forearm": '
+                    '[{"start": 0.0, "end": 1e300, "direction": "left", "level": "middle"}]}, "meta": {}}')
+    with pytest.raises(InputError, match="not within a day"):
+        read_score(path)
+
+
+def test_score_meta_json_cannot_hold_is_an_error_not_a_traceback():
+    from retarget.io import score_to_text
+    score = Score(parts={"left_forearm": [Entry(0.0, 1.0, Symbol("left", "middle"))]}, meta={"gain": float("nan")})
+    with pytest.raises(InputError, match="meta"):
+        score_to_text(score)
+    with pytest.raises(InputError, match="meta"):
+        score_to_text(Score(parts=score.parts, meta={"when": object()}))

@@ -57,6 +57,22 @@ def detect_score_format(data: object) -> str:
     raise ValueError("not a retarget, LabanEditor or gestureBot score")
 
 
+MAX_SCORE_TIME_S = 24 * 3600.0   # a score's times lie within a day (beyond is a unit or file error)
+
+
+def check_score_times(score: Score, path: str | Path | None = None) -> Score:
+    """The score, or an InputError naming the part and entry whose time is not finite or not within a day
+    (every format's reader and writer checks here, so a planner never meets 1e300 s)."""
+    for part, entries in score.parts.items():
+        for k, entry in enumerate(entries):
+            for key in ("start", "end"):
+                value = getattr(entry, key)
+                if not (isinstance(value, (int, float)) and abs(value) <= MAX_SCORE_TIME_S):
+                    raise InputError(f"time {value!r} s is not within a day ({MAX_SCORE_TIME_S:g} s)", path=path,
+                                     field=f"parts.{part}[{k}].{key}")
+    return score
+
+
 def read_score(path: str | Path) -> Score:
     """Read a score in any supported format, detected from its content."""
     path = Path(path)
@@ -65,12 +81,16 @@ def read_score(path: str | Path) -> Score:
         fmt = detect_score_format(data)
     except ValueError as exc:
         raise InputError(str(exc), path=path) from None
-    return _score_module(fmt).parse(data, path)
+    return check_score_times(_score_module(fmt).parse(data, path), path)
 
 
 def score_to_text(score: Score, fmt: str = "retarget") -> str:
-    """Serialise a score in the given format."""
-    return _score_module(fmt).dumps(score)
+    """Serialise a score in the given format (its times checked; meta that JSON cannot hold is an error)."""
+    check_score_times(score)
+    try:
+        return _score_module(fmt).dumps(score)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"the score's meta cannot be written as JSON ({exc})", field="meta") from None
 
 
 def write_score(score: Score, path: str | Path, fmt: str = "retarget") -> None:
