@@ -6,6 +6,7 @@ No file format lives here: readers and writers are in retarget.io (the .npz form
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -22,6 +23,10 @@ KINECT_JOINTS: tuple[str, ...] = (
 )
 
 UP_AXES = ("x", "y", "z")
+# Physical bounds of a capture: a person is not a kilometre wide, and a take lasts less than a day. Beyond
+# either, a file holds a unit or format error, and every reader says so (check_plausible).
+MAX_COORDINATE_M = 1000.0
+MAX_SPAN_S = 24 * 3600.0
 
 
 @dataclass
@@ -85,3 +90,23 @@ class Motion:
     def joint(self, joint: str) -> np.ndarray:
         """[T, 3] track of one joint."""
         return self.positions[:, self.index(joint), :]
+
+
+def check_plausible(motion: Motion, path: str | Path | None = None) -> Motion:
+    """The motion, or an InputError naming the joint (and frame) of what no capture holds: a tracked joint at
+    NaN or beyond MAX_COORDINATE_M, confidence outside [0, 1], times not finite and increasing or spanning
+    more than MAX_SPAN_S."""
+    where = path if path is not None else (motion.source or None)
+    tracked = motion.confidence > 0
+    bad = tracked[:, :, None] & ~(np.abs(motion.positions) <= MAX_COORDINATE_M)   # NaN fails the comparison
+    if bad.any():
+        t, j, _ = np.argwhere(bad)[0]
+        raise InputError(f"joint {motion.joints[j]} at frame {t} is not within {MAX_COORDINATE_M:g} m "
+                         f"({motion.positions[t, j].tolist()})", path=where, field=motion.joints[j])
+    if not (np.all(np.isfinite(motion.confidence)) and np.all((motion.confidence >= 0) & (motion.confidence <= 1))):
+        raise InputError("confidence must lie in [0, 1]", path=where, field="confidence")
+    if not np.all(np.isfinite(motion.times)) or np.any(np.diff(motion.times) <= 0):
+        raise InputError("times must be finite and increasing", path=where, field="times")
+    if motion.n_frames and motion.times[-1] - motion.times[0] > MAX_SPAN_S:
+        raise InputError(f"the capture spans more than a day ({MAX_SPAN_S:g} s)", path=where, field="times")
+    return motion

@@ -76,8 +76,8 @@ def valid_arrays() -> dict:
     (lambda: archive(**{**valid_arrays(), "positions": np.array(1.0)}), "not a retarget motion file"),  # 0-d
     (lambda: archive(**{**valid_arrays(), "positions": np.array(["a", "b"])}), "not a retarget motion file"),
     (lambda: archive(**{**valid_arrays(), "joints": np.array(7)}), "not a retarget motion file"),
-    (lambda: archive(**{**valid_arrays(), "positions": np.full((4, len(KINECT_JOINTS), 3), np.nan)}), "positions"),
-    (lambda: archive(**{**valid_arrays(), "positions": np.full((4, len(KINECT_JOINTS), 3), 1e308)}), "positions"),
+    (lambda: archive(**{**valid_arrays(), "positions": np.full((4, len(KINECT_JOINTS), 3), np.nan)}), "not within"),
+    (lambda: archive(**{**valid_arrays(), "positions": np.full((4, len(KINECT_JOINTS), 3), 1e308)}), "not within"),
     (lambda: archive(**{**valid_arrays(), "times": np.array([0.0, 1.0, 2e9, 3e9])}), "more than a day"),
     (lambda: archive(**{**valid_arrays(), "times": np.array([0.0, 1.0, 1.0, 2.0])}), "increasing"),
 ])
@@ -172,3 +172,25 @@ def test_score_meta_json_cannot_hold_is_an_error_not_a_traceback():
         score_to_text(score)
     with pytest.raises(InputError, match="meta"):
         score_to_text(Score(parts=score.parts, meta={"when": object()}))
+
+
+def test_a_kinect_coordinate_beyond_a_kilometre_names_its_line_and_field(tmp_path, shared_data, capsys):
+    lines = (shared_data / "labanotationsuite" / "kinect" / "Ges01_wavehand.csv").read_text().splitlines()
+    fields = lines[9].split(",")
+    fields[1 + 4 * 6] = "1e308"           # wrist_left x on line 10
+    lines[9] = ",".join(fields)
+    path = tmp_path / "far.csv"
+    path.write_text("\n".join(lines) + "\n")
+    err = one_line_error(capsys, ["encode", str(path), "-o", str(tmp_path / "s.json")])
+    assert "line 10" in err and "wrist_left x" in err and "beyond 1000 m" in err
+
+
+def test_bvh_offsets_beyond_a_kilometre_are_refused(tmp_path):
+    from retarget.io import read_capture
+    body = (DATA / "cmu_zxy.bvh").read_text().split("\n")
+    k = [i for i, line in enumerate(body) if line.strip().startswith("OFFSET")][1]   # a joint below the root
+    body[k] = body[k].split("OFFSET")[0] + "OFFSET 1e12 0 0"
+    path = tmp_path / "huge.bvh"
+    path.write_text("\n".join(body))
+    with pytest.raises(InputError, match="not within 1000 m"):
+        read_capture(path, scale=1.0)

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..files import read_json
-from ..motion import KINECT_JOINTS, Motion
+from ..motion import KINECT_JOINTS, Motion, check_plausible
 from .bvh.pose import up_axis
 from .bvh.rig import REQUIRED_JOINTS, UNITS
 
@@ -146,6 +146,7 @@ def read(path: str | Path, marker_map: MarkerMap | str | Path | None = None) -> 
     times = np.arange(pos.shape[0]) / rate
     log.info("C3D %s: %d frames at %.1f fps, %d of %d joints mapped, up %s%s", path, len(times), rate, len(joints),
              len(KINECT_JOINTS), "+" if sign > 0 else "-", axis)
-    return Motion(positions=pos, times=times, joints=joints, confidence=np.stack(confidence, axis=1), up_axis=axis,
-                  source=str(path), meta={"format": "c3d", "fps": rate, "markers": used, "up_sign": sign,
-                                          "explicit_mapping": marker_map is not None})
+    return check_plausible(Motion(positions=pos, times=times, joints=joints, confidence=np.stack(confidence, axis=1),
+                                  up_axis=axis, source=str(path),
+                                  meta={"format": "c3d", "fps": rate, "markers": used, "up_sign": sign,
+                                        "explicit_mapping": marker_map is not None}), path)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..motion import KINECT_JOINTS, Motion
+from ..motion import KINECT_JOINTS, MAX_COORDINATE_M, Motion, check_plausible
 from ..files import atomic_open, finite_number, read_text
 
 log = logging.getLogger(__name__)
@@ -127,6 +127,11 @@ def read(path: str | Path, fill_gaps: bool = False) -> Motion:
         k, j = bad_state[0]
         raise InputError(f"tracking state must be 0, 1 or 2, got {states[k, j]:g}", path=path,
                          line=line_numbers[k], field=f"{KINECT_JOINTS[j]} tracking state")
+    far = np.argwhere(~(np.abs(values[:, :, :3]) <= MAX_COORDINATE_M))
+    if far.size:
+        k, j, c = far[0]
+        raise InputError(f"coordinate {values[k, j, c]:g} m is beyond {MAX_COORDINATE_M:g} m", path=path,
+                         line=line_numbers[k], field=f"{KINECT_JOINTS[j]} {'xyz'[c]}")
     confidence = STATE_CONFIDENCE[states.astype(int)]
     for name in ARM_JOINTS:
         j = KINECT_JOINTS.index(name)
@@ -143,8 +148,8 @@ def read(path: str | Path, fill_gaps: bool = False) -> Motion:
         log.info("%s: filled %d dropped frames", path, dropped["count"])
     meta["ticks"] = ticks
     times = (ticks - ticks[0]) / TICKS_PER_SECOND
-    return Motion(positions=positions, times=times, joints=list(KINECT_JOINTS), confidence=confidence,
-                  up_axis="y", source=str(path), meta=meta)
+    return check_plausible(Motion(positions=positions, times=times, joints=list(KINECT_JOINTS),
+                                  confidence=confidence, up_axis="y", source=str(path), meta=meta), path)
 
 
 def tracking_states(confidence: np.ndarray) -> np.ndarray:

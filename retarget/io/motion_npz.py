@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..motion import Motion
+from ..motion import Motion, check_plausible
 from ..files import atomic_open
 
 
@@ -33,10 +33,6 @@ def write(motion: Motion, path: str | Path) -> None:
         np.savez_compressed(handle, positions=motion.positions, times=motion.times,
                             confidence=motion.confidence, joints=np.array(motion.joints),
                             up_axis=np.array(motion.up_axis), source=np.array(motion.source))
-
-
-MAX_COORDINATE_M = 1000.0   # a person is not a kilometre wide: larger coordinates are a unit or file error
-MAX_SPAN_S = 24 * 3600.0    # a capture within a day
 
 
 def read(path: str | Path) -> Motion:
@@ -53,20 +49,4 @@ def read(path: str | Path) -> Motion:
     except (OSError, KeyError, ValueError, TypeError, EOFError, NotImplementedError, zipfile.BadZipFile,
             zlib.error) as exc:
         raise InputError(f"not a retarget motion file ({type(exc).__name__}: {exc})", path=path) from None
-    _check_physical(motion, path)
-    return motion
-
-
-def _check_physical(motion: Motion, path: str | Path) -> None:
-    """Refuse values no capture holds, naming the array."""
-    tracked = motion.confidence > 0
-    if not np.all(np.isfinite(motion.positions[tracked])):
-        raise InputError("NaN or infinite position of a tracked joint", path=path, field="positions")
-    if np.any(np.abs(np.nan_to_num(motion.positions[tracked])) > MAX_COORDINATE_M):
-        raise InputError(f"coordinates beyond {MAX_COORDINATE_M:g} m", path=path, field="positions")
-    if not (np.all(np.isfinite(motion.confidence)) and np.all((motion.confidence >= 0) & (motion.confidence <= 1))):
-        raise InputError("confidence must lie in [0, 1]", path=path, field="confidence")
-    if not np.all(np.isfinite(motion.times)) or np.any(np.diff(motion.times) <= 0):
-        raise InputError("times must be finite and increasing", path=path, field="times")
-    if motion.n_frames and motion.times[-1] - motion.times[0] > MAX_SPAN_S:
-        raise InputError(f"the capture spans more than a day ({MAX_SPAN_S:g} s)", path=path, field="times")
+    return check_plausible(motion, path)

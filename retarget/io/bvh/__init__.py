@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import InputError
-from ...motion import KINECT_JOINTS, Motion
+from ...motion import KINECT_JOINTS, Motion, check_plausible
 from ...files import read_text
 from .parse import CHANNEL_NAMES, END_SITE, Bvh, Skeleton, parse
 from .pose import Quaternion, forward_kinematics, local_transforms, rest_positions, up_axis
@@ -77,8 +77,8 @@ def to_motion(bvh: Bvh, mapping: dict[str, str] | None = None, scale: float | No
             "explicit_mapping": dict(mapping or {})}
     log.info("BVH %s: %d frames at %.1f fps, units %s, up %s%s", path or "", len(times), meta["fps"], unit,
              "+" if sign > 0 else "-", axis)
-    return Motion(positions=positions, times=times, joints=joints, up_axis=axis,
-                  source=str(path) if path is not None else "", meta=meta)
+    return check_plausible(Motion(positions=positions, times=times, joints=joints, up_axis=axis,
+                                  source=str(path) if path is not None else "", meta=meta), path)
 
 
 def read(path: str | Path, mapping: dict[str, str] | str | None = None, scale: float | None = None) -> Motion:
