@@ -166,15 +166,55 @@ COMMANDS.append(_add_synth)
 
 
 def _add_robots(sub) -> None:
-    """`retarget robots`: the shipped robots with their DOF and parts."""
-    p = sub.add_parser("robots", help="list the known robots (name, DOF, parts)")
+    """`retarget robots`: the shipped robots; `robots new URDF [-o ROBOT.toml]`; `robots check ROBOT.toml`."""
+    p = sub.add_parser("robots", help="list the known robots; draft a robot from a URDF (new) or check one (check)")
     p.set_defaults(func=_cmd_robots)
+    actions = p.add_subparsers(dest="robots_command", metavar="ACTION")
+    new = actions.add_parser("new", help="draft a robot TOML from a URDF (every guess commented)")
+    new.add_argument("urdf", help="URDF path or example-robot-data:<path>")
+    new.add_argument("-o", "--output", help="ROBOT.toml to write (default: print to stdout)")
+    new.add_argument("--name", help="robot name (default: the output's or the URDF's stem)")
+    new.set_defaults(func=_cmd_robots_new)
+    check = actions.add_parser("check", help="check a robot TOML (sides, forward, gaze, collision) and its coverage")
+    check.add_argument("robot", help="robot TOML path or shipped robot name")
+    check.add_argument("--score", help="a score: show what its parts map to on this robot")
+    check.add_argument("--samples", type=_number_in(int, 100, 1_000_000, "a sample count (100 to 1000000)"),
+                       default=3000, help="joint samples per arm and head for the coverage (default 3000)")
+    check.set_defaults(func=_cmd_robots_check)
 
 
 def _cmd_robots(args) -> int:
     """Print one row per robot in robots/."""
     from .robot import robots_table
     print(robots_table())
+    return 0
+
+
+def _cmd_robots_new(args) -> int:
+    """Draft the TOML and write it (atomically) or print it."""
+    from pathlib import Path
+
+    from .files import atomic_write_text
+    from .robot_draft import draft_robot, draft_toml
+
+    name = args.name or (Path(args.output).stem if args.output else None)
+    text = draft_toml(draft_robot(args.urdf, name=name, out=args.output))
+    if args.output:
+        atomic_write_text(args.output, text)
+        print(f"{args.output}: drafted; check it with `retarget robots check {args.output}`")
+    else:
+        print(text, end="")
+    return 0
+
+
+def _cmd_robots_check(args) -> int:
+    """Print the check report; a wrong side or backwards frame then ends in one error line (exit 2)."""
+    from .io import read_score
+    from .robot_check import check_robot
+
+    report = check_robot(args.robot, samples=args.samples, score=read_score(args.score) if args.score else None)
+    print(report.text())
+    report.raise_errors()
     return 0
 
 
@@ -288,7 +328,10 @@ def _add_stream(sub) -> None:
     p = sub.add_parser("stream", help="play a trajectory (or a score, decoded and planned) on a servo robot")
     p.add_argument("input", help="trajectory .csv/.npz from `retarget plan`, or key poses, a score or a capture "
                                  "(planned first)")
-    p.add_argument("--robot", required=True, help="robot name or TOML with a [servo] section")
+    p.add_argument("--robot", help="robot name or TOML with a [servo] section (default: the one an .npz "
+                                   "trajectory or KEYPOSES.json was made for)")
+    p.add_argument("--by-joint-names", action="store_true",
+                   help="stream a trajectory made for another robot: the joints the two share, by name")
     p.add_argument("--port", help="serial device (e.g. /dev/ttyUSB0) or 'virtual' (emulated servos)")
     p.add_argument("--protocol", choices=PROTOCOLS, help="check the robot's protocol is this one")
     p.add_argument("--baud", type=BAUD, help="baud rate (default: the robot's)")
@@ -303,10 +346,14 @@ def _cmd_stream(args) -> int:
     from .pipeline import load_servo_robot, run
     from .servo import session
 
-    rig = load_servo_robot(args.robot, args.protocol, args.baud)
+    rig = load_servo_robot(args.robot, args.protocol, args.baud, source=None if args.robot else args.input)
     # a bare servo rig has no model: a score is then refused by loading its TOML as one, which says why
     robot = rig.model if rig.model is not None else rig.source
     traj = run(args.input, robot, plan_options={"rate_hz": args.rate}).trajectory
+    name = rig.model.name if rig.model is not None else rig.source.stem
+    if traj.robot is not None and traj.robot != name and not args.by_joint_names:
+        raise InputError(f"the trajectory was planned for robot '{traj.robot}', not '{name}' "
+                         "(--by-joint-names streams the joints they share)", path=args.input)
     servo_map, limits = rig.servo_map, rig.limits
     if args.dry_run:
         print(session.dry_run(traj, servo_map, limits, args.rate))

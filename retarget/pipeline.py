@@ -16,6 +16,8 @@ is retarget.servo.session's (`load_servo_robot` gives what a stream needs).
 from __future__ import annotations
 
 import csv
+import hashlib
+import logging
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -23,7 +25,7 @@ import numpy as np
 
 from .decode import KeyPoses, decode
 from .dictionary import MotionDictionary
-from .errors import InputError
+from .errors import InputError, RetargetError
 from .files import read_json, read_text, read_toml
 from .io import read_capture, read_score
 from .io.keyposes import read_keyposes
@@ -35,6 +37,8 @@ from .observe import encode
 from .plan import PathBook, PlanResult, Trajectory, plan, robot_via_decoder
 from .robot import RobotModel, robot_toml
 from .servo.config import ServoMap, parse_servo_map, servo_joint_limits
+
+log = logging.getLogger(__name__)
 
 STAGES = ("capture", "score", "keyposes", "trajectory")
 Stage = Motion | Score | KeyPoses | Trajectory
@@ -97,8 +101,38 @@ def to_score(motion: Motion, method: str = "paper") -> Score:
 
 
 def to_keyposes(score: Score, robot: RobotModel, **options) -> KeyPoses:
-    """The score's key poses on the robot; `options` go to the decoder (e.g. solver, collision)."""
-    return decode(score, robot, **options)
+    """The score's key poses on the robot, remembering it (robot_reference); `options` go to the decoder."""
+    keyposes = decode(score, robot, **options)
+    keyposes.robot_toml = robot_reference(robot)
+    return keyposes
+
+
+def robot_reference(robot: RobotModel) -> dict | None:
+    """{"path", "sha256"} of the robot's TOML where it is not the shipped robots/<name>.toml (None: the name says
+    it all), so key poses and trajectories find their robot again; the hash tells whether the file changed."""
+    source = Path(robot.source)
+    if source.suffix.lower() != ".toml" or not source.is_file():
+        return None
+    try:
+        if source.resolve() == robot_toml(robot.name).resolve():
+            return None
+    except RetargetError:
+        pass
+    return {"path": str(source.resolve()), "sha256": hashlib.sha256(source.read_bytes()).hexdigest()}
+
+
+def remembered_robot(value: Stage) -> str | Path | None:
+    """The robot key poses or a trajectory were made for: its TOML path where they hold one, else its name
+    (None for a trajectory that names none, e.g. a CSV). A TOML changed since is used with a warning."""
+    toml = getattr(value, "robot_toml", None)
+    if toml:
+        path = Path(toml["path"])
+        if not path.is_file():
+            raise InputError(f"the robot TOML these were made for is gone: {path} (give --robot)")
+        if hashlib.sha256(path.read_bytes()).hexdigest() != toml["sha256"]:
+            log.warning("%s changed since these key poses or this trajectory were made for it", path)
+        return path
+    return getattr(value, "robot", None)
 
 
 def to_trajectory(keyposes: KeyPoses, robot: RobotModel, rate_hz: float = DEFAULT_RATE_HZ, method: str = "ruckig",
@@ -149,12 +183,15 @@ def run(source: str | Path | Stage, robot: RobotRef = None, upto: str = "traject
     if stages.keyposes is not None and last >= STAGES.index("trajectory"):
         stages.plan = to_trajectory(stages.keyposes, stages.robot, **(plan_options or {}))
         stages.trajectory = stages.plan.trajectory
+        stages.trajectory.robot = stages.keyposes.robot
+        stages.trajectory.robot_toml = stages.keyposes.robot_toml
     return stages
 
 
 def _robot_of(keyposes: KeyPoses, robot: RobotRef, path: Path | None) -> RobotModel:
     """The robot to plan key poses on: the given one (which must be theirs), else the one they name."""
-    model = robot if isinstance(robot, RobotModel) else RobotModel.load(robot if robot is not None else keyposes.robot)
+    model = robot if isinstance(robot, RobotModel) else RobotModel.load(robot if robot is not None
+                                                                        else remembered_robot(keyposes))
     if model.name != keyposes.robot:
         raise InputError(f"key poses are for robot '{keyposes.robot}', not '{model.name}'", path=path)
     return model
@@ -178,13 +215,18 @@ class ServoRobot:
         return Path(self.servo_map.source)
 
 
-def load_servo_robot(robot: RobotModel | str | Path, protocol: str | None = None,
-                     baud: int | None = None) -> ServoRobot:
+def load_servo_robot(robot: RobotModel | str | Path | None, protocol: str | None = None,
+                     baud: int | None = None, source: str | Path | None = None) -> ServoRobot:
     """A servo robot from a loaded model, a shipped robot's name or a TOML path (read once, [servo] parsed once).
 
     `protocol` only checks the robot speaks it; `baud` overrides the TOML's. Limits: the model's inside the
     servos' tick ranges, or, for a bare rig, its tick ranges with its [defaults] and [limits.<joint>] tables.
+    `robot` None: the one `source` (a trajectory or key poses file) remembers (see remembered_robot).
     """
+    if robot is None:
+        robot = remembered_robot(load_input(source)) if source is not None else None
+        if robot is None:
+            raise InputError("a robot (--robot) is needed: this input does not name one", path=source)
     if isinstance(robot, RobotModel):
         model, cfg, path, name = robot, robot.config, robot.source, robot.name
     else:

@@ -26,6 +26,7 @@ class KeyPoses:
     parts: list[dict] = field(default_factory=list)
     converged: list[bool] = field(default_factory=list)
     moving: list[list[str]] = field(default_factory=list)
+    robot_toml: dict | None = None
 
     def __post_init__(self) -> None:
         self.times = np.asarray(self.times, dtype=float)
@@ -42,13 +43,17 @@ class KeyPoses:
 
 @dataclass
 class Trajectory:
-    """Samples of a joint trajectory: times [N] s, q/dq/ddq [N, n] over joint_names (rad, rad/s, rad/s^2)."""
+    """Samples of a joint trajectory: times [N] s, q/dq/ddq [N, n] over joint_names (rad, rad/s, rad/s^2).
+
+    robot, robot_toml: the robot it was planned for (as in KeyPoses; None where unknown), so streaming finds it."""
 
     joint_names: list[str]
     times: np.ndarray
     q: np.ndarray
     dq: np.ndarray | None = None
     ddq: np.ndarray | None = None
+    robot: str | None = None
+    robot_toml: dict | None = None
 
     def __post_init__(self) -> None:
         self.times = np.asarray(self.times, dtype=float)

@@ -13,6 +13,7 @@ limits are narrowed to the servo's tick range.
 
 from __future__ import annotations
 
+import difflib
 import importlib.metadata
 import logging
 import os
@@ -150,13 +151,32 @@ class RobotModel:
     # --- construction helpers
 
     @classmethod
-    def from_urdf(cls, path: str | Path, *, body_frame: str, forward=(1.0, 0.0, 0.0), left=(0.0, 1.0, 0.0),
+    def from_urdf(cls, path: str | Path, *, body_frame: str | None = None, forward=None, left=None,
                   parts: dict[str, tuple[str, str]] | None = None, joints: list[str] | None = None,
                   rest: dict[str, float] | None = None, name: str | None = None, **options) -> "RobotModel":
-        """A robot with no TOML: any URDF path (or `example-robot-data:<path>`), its chest frame and part segments."""
+        """A robot with no TOML: any URDF path (or `example-robot-data:<path>`), its chest frame and part segments.
+
+        What is not given is guessed as `retarget robots new` drafts it (retarget.robot_draft: arms from the tree,
+        body axes from the rest geometry, gaze frame, joints, a solved hanging rest), so `from_urdf(path)` alone
+        gives a robot; where body_frame and parts are both given nothing is guessed (forward/left default to the
+        frame's x/y)."""
         urdf = resolve_urdf(str(path))
-        return cls(name or urdf.stem, urdf, body_frame=body_frame, forward=forward, left=left, parts=parts,
-                   joints=joints, rest=rest, **options)
+        if body_frame is not None and parts is not None:
+            return cls(name or urdf.stem, urdf, body_frame=body_frame, forward=forward or (1.0, 0.0, 0.0),
+                       left=left or (0.0, 1.0, 0.0), parts=parts, joints=joints, rest=rest, **options)
+        from .robot_draft import draft_robot   # the draft sits above robot (it solves the rest on the decoder)
+
+        cfg = draft_robot(urdf, name=name, solve_rest=rest is None and parts is None and body_frame is None)
+        guessed_parts = {p: (s["from"], s["to"]) for p, s in cfg["parts"].items()}
+        frames = {**cfg.get("frames", {}), **options.pop("frames", {})}
+        return cls(name or cfg["name"], urdf, body_frame=body_frame or cfg["body_frame"],
+                   forward=forward or (cfg["forward"] if body_frame is None else (1.0, 0.0, 0.0)),
+                   left=left or (cfg["left"] if body_frame is None else (0.0, 1.0, 0.0)),
+                   parts=parts if parts is not None else guessed_parts,
+                   joints=joints if joints is not None else (cfg["joints"] if parts is None else None),
+                   rest=rest if rest is not None else cfg.get("rest") or None,
+                   defaults=options.pop("defaults", cfg.get("defaults")), frames=frames,
+                   torso_yaw=options.pop("torso_yaw", cfg.get("torso_yaw") if parts is None else None), **options)
 
     @classmethod
     def load(cls, name_or_path: str | Path) -> "RobotModel":
@@ -208,7 +228,9 @@ class RobotModel:
         """Index of a frame, with an error naming the field where it is absent."""
         ids = [i for i, f in enumerate(self.model.frames) if f.name == name]
         if not ids:
-            raise InputError(f"frame '{name}' is not in the model {self.urdf.name}", path=where, field=field)
+            near = difflib.get_close_matches(name, sorted({f.name for f in self.model.frames}), n=4, cutoff=0.5)
+            hint = f" (near: {', '.join(near)})" if near else ""
+            raise InputError(f"frame '{name}' is not in the model {self.urdf.name}{hint}", path=where, field=field)
         rank = {pin.FrameType.BODY: 0, pin.FrameType.OP_FRAME: 1, pin.FrameType.FIXED_JOINT: 2}
         return min(ids, key=lambda i: rank.get(self.model.frames[i].type, 3))
 
@@ -220,7 +242,8 @@ class RobotModel:
         """Index of a frame by name (a link's body frame before a joint frame of the same name); a RetargetError
         naming a few of the frames that exist where there is none."""
         if not self.model.existFrame(name):
-            names = [f.name for f in self.model.frames][1:9]
+            names = difflib.get_close_matches(name, sorted({f.name for f in self.model.frames}), n=8, cutoff=0.5)
+            names = names or [f.name for f in self.model.frames][1:9]
             raise RetargetError(f"{what} '{name}' is not in {self.name} (frames: {', '.join(names)}, ...)")
         return self._frame_id(name, str(self.source), what)
 

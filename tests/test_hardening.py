@@ -194,3 +194,28 @@ def test_bvh_offsets_beyond_a_kilometre_are_refused(tmp_path):
     path.write_text("\n".join(body))
     with pytest.raises(InputError, match="not within 1000 m"):
         read_capture(path, scale=1.0)
+
+
+def test_a_trajectory_for_another_robot_is_refused_and_one_with_no_shared_joint_too(tmp_path, capsys):
+    """A g1 trajectory streamed to gesturebot: refused naming both robots; with --by-joint-names it has no joint
+    in common with gesturebot's servo map, which is refused too (nothing would move)."""
+    from retarget.io.trajectory import write_trajectory
+    from retarget.robot import RobotModel
+    g1 = RobotModel.load("g1")
+    traj = Trajectory(list(g1.joint_names), [0.0, 0.5], np.tile(g1.rest, (2, 1)), robot="g1")
+    path = tmp_path / "g1.npz"
+    write_trajectory(traj, path)
+    err = one_line_error(capsys, ["stream", str(path), "--robot", "gesturebot", "--dry-run"])
+    assert "planned for robot 'g1', not 'gesturebot'" in err
+    err = one_line_error(capsys, ["stream", str(path), "--robot", "gesturebot", "--by-joint-names", "--dry-run"])
+    assert "none of the servo map's joints" in err
+
+
+def test_stream_finds_the_robot_an_npz_trajectory_was_planned_for(tmp_path, capsys):
+    from retarget.io.trajectory import write_trajectory
+    from retarget.robot import RobotModel
+    gb = RobotModel.load("gesturebot")
+    path = tmp_path / "gb.npz"
+    write_trajectory(Trajectory(list(gb.joint_names), [0.0, 0.5], np.tile(gb.rest, (2, 1)), robot="gesturebot"), path)
+    assert main(["stream", str(path), "--dry-run"]) == 0
+    assert "dry run: dynamixel2" in capsys.readouterr().out

@@ -5,6 +5,8 @@
                    "parts": {"left_forearm": {"target": ["left", "high"], "achieved": ["left", "high"],
                                               "error_deg": 1.2}, ...}}, ...]}
 
+`robot_toml` ({"path": ..., "sha256": ...}) is there only for a robot loaded from a TOML other than a shipped
+robots/<name>.toml: `retarget plan` then finds that file again (the hash tells whether it changed since).
 `converged` is false for a key pose whose solve ended at the iteration limit; `moving` lists the parts between
 two states at that time (the planner passes through such a pose). Files without them (written before they were
 recorded) read as converged, and with nothing moving.
@@ -24,8 +26,11 @@ from ..poses import KeyPoses
 
 def keyposes_json(keyposes: KeyPoses) -> str:
     """KEYPOSES.json text."""
+    head = {"robot": keyposes.robot}
+    if keyposes.robot_toml:
+        head["robot_toml"] = {"path": str(keyposes.robot_toml["path"]), "sha256": str(keyposes.robot_toml["sha256"])}
     return json.dumps({
-        "robot": keyposes.robot, "joint_names": keyposes.joint_names,
+        **head, "joint_names": keyposes.joint_names,
         "keyposes": [{"time": float(t), "q": [float(v) for v in q], "converged": bool(c), "moving": list(m), "parts": p}
                      for t, q, p, c, m in zip(keyposes.times, keyposes.q, keyposes.parts, keyposes.converged,
                                               keyposes.moving)],
@@ -49,6 +54,9 @@ def read_keyposes(path: str | Path) -> KeyPoses:
         converged = [p.get("converged", True) for p in poses]
         moving = [p.get("moving", []) for p in poses]
         robot = str(data["robot"])
+        toml = data.get("robot_toml")
+        if toml is not None:
+            toml = {"path": str(toml["path"]), "sha256": str(toml["sha256"])}
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"not a key-poses file (bad or missing {exc})", path=path) from None
     if any(len(row) != len(names) for row in q):
@@ -60,4 +68,4 @@ def read_keyposes(path: str | Path) -> KeyPoses:
     if not np.all(np.isfinite(q)) or np.any(np.diff(times) < 0):
         raise InputError("q must be finite and times increasing", path=path, field="keyposes")
     return KeyPoses(robot=robot, joint_names=names, times=np.array(times), q=np.array(q).reshape(len(times), len(names)),
-                    parts=parts, converged=converged, moving=moving)
+                    parts=parts, converged=converged, moving=moving, robot_toml=toml)

@@ -109,10 +109,10 @@ def read(path: str | Path, fill_gaps: bool = False) -> Motion:
     path = Path(path)
     table, line_numbers = _parse_table(path)
     raw_ticks = table[:, 0]
-    bad = np.flatnonzero(raw_ticks != np.rint(raw_ticks))
+    bad = np.flatnonzero((raw_ticks != np.rint(raw_ticks)) | (np.abs(raw_ticks) >= 2.0 ** 62))
     if bad.size:
-        raise InputError("timestamp is not an integer tick count", path=path, line=line_numbers[bad[0]],
-                         field="timestamp")
+        raise InputError("timestamp is not an integer tick count (100 ns ticks, below 2^62)", path=path,
+                         line=line_numbers[bad[0]], field="timestamp")
     ticks = raw_ticks.astype(np.int64)
     back = np.flatnonzero(np.diff(ticks) <= 0)
     if back.size:

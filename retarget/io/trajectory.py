@@ -2,7 +2,10 @@
 
 CSV: a header `time,<joint>,...`, then one row per sample, seconds and radians, each value written exactly
 (`repr`), so a sample planned at a limit reads back inside it. .npz: one compressed NumPy archive, no pickles,
-with `joint_names` [n] str, `times` [N], `q`, `dq`, `ddq` [N, n]. Reading checks what the streamer relies on
+with `joint_names` [n] str, `times` [N], `q`, `dq`, `ddq` [N, n], and where known the robot it was planned for
+(`robot` str, `robot_toml` a JSON str {"path", "sha256"}) so that `stream` finds it. The CSV does not carry the
+robot: its layout (a `time,<joint>,...` header first) is what other tools read and what the pipeline sniffs the
+file by, and a leading comment line would break readers that skip one header row. Reading checks what the streamer relies on
 (distinct joints, at least one sample, finite values, increasing times), with errors naming the file and the
 line (CSV) or sample (.npz). Writing is atomic. The suffix picks the format: `.npz`, anything else CSV.
 """
@@ -10,7 +13,10 @@ line (CSV) or sample (.npz). Writing is atomic. The suffix picks the format: `.n
 from __future__ import annotations
 
 import csv
+import zipfile
+import zlib
 import io
+import json
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +26,9 @@ from ..files import atomic_open, atomic_write_text, finite_number, read_text
 from ..poses import Trajectory
 
 SUFFIXES = (".csv", ".npz")
+MAX_TIME_S = 10 * 24 * 3600.0   # sample times within ten days of zero (absurd beyond: a unit or file error)
+MAX_VALUE = 1e6                 # no joint goes beyond this many radians, rad/s or rad/s^2
+MIN_STEP_S = 1e-6               # samples at most a megahertz apart (closer ones make derivatives overflow)
 
 
 def to_csv(traj: Trajectory) -> str:
@@ -36,9 +45,15 @@ def write_trajectory(traj: Trajectory, path: str | Path) -> None:
     """Save as .npz (positions, velocities, accelerations) or otherwise CSV (positions), atomically."""
     path = Path(path)
     if path.suffix.lower() == ".npz":
+        extra = {}
+        if traj.robot is not None:
+            extra["robot"] = np.array(traj.robot)
+        if traj.robot_toml:
+            extra["robot_toml"] = np.array(json.dumps({"path": str(traj.robot_toml["path"]),
+                                                       "sha256": str(traj.robot_toml["sha256"])}))
         with atomic_open(path, "wb") as handle:
             np.savez_compressed(handle, joint_names=np.array(traj.joint_names), times=traj.times,
-                                q=traj.q, dq=traj.dq, ddq=traj.ddq)
+                                q=traj.q, dq=traj.dq, ddq=traj.ddq, **extra)
     else:
         atomic_write_text(path, to_csv(traj))
 
@@ -70,12 +85,20 @@ def _read_npz(path: Path) -> Trajectory:
         with np.load(path, allow_pickle=False) as d:
             names, times, q = [str(n) for n in d["joint_names"]], d["times"], d["q"]
             dq, ddq = d["dq"], d["ddq"]
-    except (OSError, KeyError, ValueError) as exc:
-        raise InputError(f"not a trajectory file ({exc})", path=path) from None
+            robot = str(d["robot"]) if "robot" in d.files else None
+            toml = json.loads(str(d["robot_toml"])) if "robot_toml" in d.files else None
+        if toml is not None and not (isinstance(toml, dict) and {"path", "sha256"} <= set(toml)):
+            raise InputError("robot_toml must hold path and sha256", path=path, field="robot_toml")
+    except (OSError, KeyError, ValueError, TypeError, EOFError, NotImplementedError, zipfile.BadZipFile,
+            zlib.error) as exc:
+        raise InputError(f"not a trajectory file ({type(exc).__name__}: {exc})", path=path) from None
+    for key, array in (("times", times), ("q", q), ("dq", dq), ("ddq", ddq)):
+        if not np.issubdtype(array.dtype, np.number):
+            raise InputError(f"must hold numbers, not {array.dtype}", path=path, field=key)
     if times.ndim != 1 or q.shape != (len(times), len(names)) or dq.shape != q.shape or ddq.shape != q.shape:
         raise InputError(f"arrays do not fit {len(names)} joints x {len(times)} samples", path=path, field="q")
     _check_samples(path, names, times, np.column_stack([q, dq, ddq]), first_line=None)
-    return Trajectory(names, times, q, dq, ddq)
+    return Trajectory(names, times, q, dq, ddq, robot=robot, robot_toml=toml)
 
 
 def _check_samples(path: Path, names: list[str], times: np.ndarray, values: np.ndarray,
@@ -92,6 +115,11 @@ def _check_samples(path: Path, names: list[str], times: np.ndarray, values: np.n
     finite = np.isfinite(times) & np.all(np.isfinite(values), axis=1)
     if not finite.all():
         raise InputError("NaN or infinite value", path=path, **where(int(np.argmin(finite))))
-    steps = np.diff(times) <= 0
+    absurd = (np.abs(times) > MAX_TIME_S) | np.any(np.abs(values) > MAX_VALUE, axis=1)
+    if absurd.any():
+        raise InputError(f"a time beyond {MAX_TIME_S:g} s or a value beyond {MAX_VALUE:g} (rad, rad/s, rad/s^2)",
+                         path=path, **where(int(np.argmax(absurd))))
+    steps = np.diff(times) < MIN_STEP_S
     if steps.any():
-        raise InputError("times must increase", path=path, **where(int(np.argmax(steps)) + 1))
+        raise InputError(f"times must increase (by at least {MIN_STEP_S:g} s)", path=path,
+                         **where(int(np.argmax(steps)) + 1))

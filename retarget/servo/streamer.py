@@ -77,8 +77,11 @@ def commands(traj: Trajectory, servo_map: ServoMap, limits: JointLimits, rate: f
             q[:, j] = np.interp(grid, traj.times, traj.q[:, traj.joint_names.index(joint)])
         else:
             missing.append(joint)
+    if len(missing) == n:
+        raise InputError(f"the trajectory has none of the servo map's joints ({', '.join(servo_map.joints)}; it has "
+                         f"{', '.join(traj.joint_names)}): is it for another robot?", field="joint_names")
     if missing:
-        log.warning("trajectory has no %s: holding them", ", ".join(missing))
+        log.warning("trajectory has no %s: holding %s", ", ".join(missing), "it" if len(missing) == 1 else "them")
     inside = np.clip(q, limits.lower, limits.upper)
     half_tick = np.array([0.5 / s.model.ticks_per_rad for s in servo_map.servos])
     clamped = int(np.count_nonzero(np.abs(inside - q) > half_tick))   # by more than rounding to a tick
