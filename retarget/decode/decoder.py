@@ -88,7 +88,7 @@ class Decoder:
         solved again from sampled configurations of that arm lying in those cells (plain, then with rows keeping
         each segment inside its cell); the warm start's solution stays wherever no such start does better.
         """
-        q0 = np.clip(np.asarray(q0, dtype=float), self.robot.limits.lower, self.robot.limits.upper)
+        q0 = self.robot.limits.clamp(np.asarray(q0, dtype=float))
         terms = self.terms(targets, yaw) + list(extra_terms)
         sol = self._solve_from(terms, extra_constraints, q0)
         if not cells:

@@ -204,7 +204,7 @@ def _start(robot: RobotModel, q0: np.ndarray | None) -> np.ndarray:
     q = np.asarray(q0, dtype=float)
     if q.shape != (robot.dof,):
         raise RetargetError(f"q0 must have {robot.dof} values (over {robot.name}'s joint_names), got shape {q.shape}")
-    if not np.all(np.isfinite(q)):
+    if not np.isfinite(q.sum()):   # NaN and infinity propagate into the sum
         raise RetargetError("q0 must be finite")
     return q
 

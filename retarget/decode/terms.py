@@ -245,12 +245,12 @@ def _unit_rows(values: list, parts: list[str]) -> np.ndarray:
         rows = np.array(values, dtype=float).reshape(len(parts), 3)
     except (TypeError, ValueError):
         rows = None
-    norms = None if rows is None else np.linalg.norm(rows, axis=1)
-    if rows is None or not np.all(np.isfinite(norms)) or np.any(norms < 1e-9):
+    squares = None if rows is None else np.einsum("ij,ij->i", rows, rows)
+    if rows is None or not np.all((squares > 1e-18) & (squares < 1e300)):   # NaN fails both comparisons
         for part, value in zip(parts, values):
             _unit_vector(value, f"the target of {part}")
         raise RetargetError(f"the targets of {', '.join(parts)} must be three numbers each")
-    return rows / norms[:, None]
+    return rows / np.sqrt(squares)[:, None]
 
 
 def _unit_vector(value, what: str) -> np.ndarray:
