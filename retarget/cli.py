@@ -16,7 +16,8 @@ from .errors import RetargetError
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser."""
     parser = argparse.ArgumentParser(prog="retarget", description=__doc__.splitlines()[0])
-    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr (anywhere on the line)")
+    parser.add_argument("--version", action="version", version=f"retarget {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for add in COMMANDS:
         add(sub)
@@ -518,12 +519,33 @@ def _run_bench(args) -> int:
 COMMANDS.append(_add_bench)
 
 
+class _Prefixed(logging.Formatter):
+    """Log lines as `retarget: warning: ...` (warnings) and `retarget: ...` (progress with -v), so that they never
+    read as the one `retarget: error: ...` line of a failure."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        kind = "warning: " if record.levelno >= logging.WARNING else ""
+        return f"retarget: {kind}{record.getMessage()}"
+
+
+def _version() -> str:
+    """The installed package's version."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("retarget")
+    except PackageNotFoundError:
+        return "(not installed)"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="retarget: %(message)s")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    verbose = [a for a in argv if a in ("-v", "--verbose")]   # -v works before or after the verb
+    args = parser.parse_args(verbose[:1] + [a for a in argv if a not in ("-v", "--verbose")])
+    handler = logging.StreamHandler()
+    handler.setFormatter(_Prefixed())
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, handlers=[handler])
     try:
         return int(args.func(args) or 0)
     except RetargetError as exc:

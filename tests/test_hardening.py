@@ -219,3 +219,13 @@ def test_stream_finds_the_robot_an_npz_trajectory_was_planned_for(tmp_path, caps
     write_trajectory(Trajectory(list(gb.joint_names), [0.0, 0.5], np.tile(gb.rest, (2, 1)), robot="gesturebot"), path)
     assert main(["stream", str(path), "--dry-run"]) == 0
     assert "dry run: dynamixel2" in capsys.readouterr().out
+
+
+def test_version_and_verbose_after_the_verb(capsys, tmp_path):
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0 and capsys.readouterr().out.startswith("retarget ")
+    score = tmp_path / "s.json"
+    write_score(Score(parts={"left_forearm": [Entry(0.0, 0.0, Symbol("place", "low")),
+                                              Entry(0.2, 0.6, Symbol("left", "high"))]}), score)
+    assert main(["plan", str(score), "--robot", "gesturebot", "-o", str(tmp_path / "t.csv"), "-v"]) == 0
