@@ -413,6 +413,9 @@ def build_dictionary(index: Index, takes: Sequence[str], path: str | Path) -> in
 # --- the client ---
 
 
+SCHEDULER_TIMEOUT_S = 10.0   # s to reach an existing scheduler before `--scheduler` is an error
+
+
 @contextmanager
 def connect(scheduler: str | None = None, workers: int | None = None, dashboard: bool = True) -> Iterator[Client]:
     """A Dask client: of an existing cluster at `scheduler` ("tcp://host:8786"), else of a LocalCluster with
@@ -424,7 +427,11 @@ def connect(scheduler: str | None = None, workers: int | None = None, dashboard:
     if not log.isEnabledFor(logging.INFO):
         logging.getLogger("distributed").setLevel(logging.WARNING)
     if scheduler is not None:
-        with Client(scheduler) as client:
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, ValueError, TypeError) as exc:   # unreachable, or not an address
+            raise InputError(f"cannot reach the Dask scheduler at {scheduler!r} ({exc})", field="--scheduler") from None
+        with client:
             yield client
         return
     with LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 
 from .errors import RetargetError
@@ -15,13 +16,27 @@ from .errors import RetargetError
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser."""
-    parser = argparse.ArgumentParser(prog="retarget", description=__doc__.splitlines()[0])
+    parser = _OneLineParser(prog="retarget", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr (anywhere on the line)")
     parser.add_argument("--version", action="version", version=f"retarget {_version()}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_OneLineParser)
     for add in COMMANDS:
         add(sub)
     return parser
+
+
+def _report_stream(output: str | None):
+    """Where a command's report (tables, summaries) goes: stderr when its data goes to stdout (`-o -`), so the
+    data stays what it says it is; else stdout."""
+    return sys.stderr if output == "-" else sys.stdout
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are the CLI's one line `retarget: error: ...`, exit 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"retarget: error: {self.prog.removeprefix('retarget ')}: {message} "
+                     f"(see `{self.prog} --help`)\n")
 
 
 def _number_in(kind, low: float, high: float, what: str):
@@ -198,9 +213,10 @@ def _cmd_robots_new(args) -> int:
     from .files import atomic_write_text
     from .robot_draft import draft_robot, draft_toml
 
-    name = args.name or (Path(args.output).stem if args.output else None)
-    text = draft_toml(draft_robot(args.urdf, name=name, out=args.output))
-    if args.output:
+    to_file = args.output not in (None, "-")
+    name = args.name or (Path(args.output).stem if to_file else None)
+    text = draft_toml(draft_robot(args.urdf, name=name, out=args.output if to_file else None))
+    if to_file:
         atomic_write_text(args.output, text)
         print(f"{args.output}: drafted; check it with `retarget robots check {args.output}`")
     else:
@@ -239,7 +255,7 @@ def _cmd_decode(args) -> int:
     stages = run(args.score, args.robot, upto="keyposes",
                  decode_options={"solver": args.solver, "collision": not args.no_collision})
     write_keyposes(stages.keyposes, args.output)
-    print(error_table(stages.keyposes))
+    print(error_table(stages.keyposes), file=_report_stream(args.output))
     return 0
 
 
@@ -276,18 +292,20 @@ def _cmd_plan(args) -> int:
     from .io.trajectory import SUFFIXES, write_trajectory
     from .pipeline import run
 
-    if Path(args.output).suffix.lower() not in SUFFIXES:
-        raise InputError("output must end in .csv or .npz", path=args.output)
+    out = Path(args.output)
+    if args.output != "-" and out.suffix.lower() not in SUFFIXES and not (out.exists() and not out.is_file()):
+        raise InputError("output must end in .csv or .npz (or be - for CSV on stdout)", path=args.output)
     stages = run(args.input, args.robot, upto="trajectory",
                  plan_options={"rate_hz": args.rate, "method": args.method, "pass_through": args.pass_through,
                                "dictionary": args.dictionary})
     result, keyposes = stages.plan, stages.keyposes
     write_trajectory(result.trajectory, args.output)
-    print(result.summary() + ("" if args.verbose or not result.stretches else " (-v: per segment)"))
+    report = _report_stream(args.output)
+    print(result.summary() + ("" if args.verbose or not result.stretches else " (-v: per segment)"), file=report)
     traj = result.trajectory
     guided = f", {len(result.guided)} shaped by the dictionary" if args.dictionary else ""
     print(f"{args.output}: {len(traj.times)} samples at {args.rate:g} Hz, {traj.times[-1] - traj.times[0]:.3f} s, "
-          f"{len(keyposes.times) - 1} segments ({len(result.stretches)} stretched{guided})")
+          f"{len(keyposes.times) - 1} segments ({len(result.stretches)} stretched{guided})", file=report)
     return 0
 
 
@@ -445,6 +463,8 @@ def _add_batch(sub) -> None:
 
 def _cmd_batch(args) -> int:
     """Run the corpus (or print a run's report); list the failures; 1 when some take failed."""
+    from pathlib import Path
+
     from .batch import Settings, check_settings, connect, find_takes, report, run_batch
     from .errors import InputError
 
@@ -457,6 +477,8 @@ def _cmd_batch(args) -> int:
         raise InputError("give the takes to run (files or folders)", field="INPUTS")
     if not args.output:
         raise InputError("give the output folder", field="-o")
+    if Path(args.output).exists() and not Path(args.output).is_dir():
+        raise InputError("exists and is not a folder (batch writes a folder of outputs)", path=args.output)
     if args.scheduler and args.workers:
         raise InputError("--workers is for the LocalCluster; a --scheduler's cluster has its own", field="--workers")
     settings = Settings(robots=tuple(r.strip() for r in (args.robots or "").split(",") if r.strip()),
@@ -554,3 +576,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("retarget: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:   # the reader went away (`| head`): stop quietly, as Unix tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141

@@ -68,7 +68,8 @@ class PlanResult:
             return f"plan: {score:.2f} s score -> {got:.2f} s trajectory, within every joint limit"
         joint, limit = self.limiting or ("?", "limits")
         return (f"plan: {score:.2f} s score -> {got:.2f} s trajectory, +{100 * (got / score - 1):.0f} %, "
-                f"limited by {joint} {limit} ({len(self.stretches)} segments stretched)")
+                f"limited by {joint} {limit} ({len(self.stretches)} segment{'s' if len(self.stretches) > 1 else ''} "
+                f"stretched)")
 
 
 @dataclass

@@ -417,7 +417,7 @@ def _solve_rest(cfg: dict, urdf: Path) -> dict[str, float]:
     from .decode import Decoder   # decode sits above robot; the draft uses the decoder as a user would
     from .notation import Symbol
 
-    robot = model_of({**cfg, "urdf": str(urdf)}, urdf)
+    robot = model_of({**cfg, "urdf": str(Path(urdf).resolve())}, urdf)   # absolute: not re-resolved against `where`
     t = math.radians(REST_OUTWARD_DEG)
     targets, cells = {}, {}
     for side, sign in (("left", 1.0), ("right", -1.0)):
@@ -451,6 +451,12 @@ def _toml_value(v) -> str:
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
+def _toml_key(key: str) -> str:
+    """A TOML key: bare where TOML allows it (letters, digits, _ and -), else quoted (a joint named `joint_0.0`
+    would otherwise read as a nested table)."""
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else _toml_value(key)
+
+
 def draft_toml(cfg: dict) -> str:
     """TOML text of a draft (or any flat robot config), each guess's note as a comment above its key or table."""
     notes = cfg.get("_notes", {})
@@ -471,20 +477,20 @@ def draft_toml(cfg: dict) -> str:
         if key == "joints":
             lines.append("joints = [\n" + "".join(f"  {_toml_value(j)},\n" for j in value) + "]")
         else:
-            lines.append(f"{key} = {_toml_value(value)}")
+            lines.append(f"{_toml_key(key)} = {_toml_value(value)}")
     for key, value in tables:
         nested = {k: v for k, v in value.items() if isinstance(v, dict)}
         flat = {k: v for k, v in value.items() if not isinstance(v, dict)}
         if flat or not nested:
             lines.append("")
             comment(key)
-            lines.append(f"[{key}]")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in flat.items()]
+            lines.append(f"[{_toml_key(key)}]")
+            lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in flat.items()]
         for sub, inner in nested.items():
             lines.append("")
             comment(f"{key}.{sub}")
-            lines.append(f"[{key}.{sub}]")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in inner.items()]
+            lines.append(f"[{_toml_key(key)}.{_toml_key(sub)}]")
+            lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in inner.items()]
     return "\n".join(lines) + "\n"
 
 

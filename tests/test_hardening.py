@@ -229,3 +229,53 @@ def test_version_and_verbose_after_the_verb(capsys, tmp_path):
     write_score(Score(parts={"left_forearm": [Entry(0.0, 0.0, Symbol("place", "low")),
                                               Entry(0.2, 0.6, Symbol("left", "high"))]}), score)
     assert main(["plan", str(score), "--robot", "gesturebot", "-o", str(tmp_path / "t.csv"), "-v"]) == 0
+
+
+def test_usage_mistakes_are_one_line_too(capsys):
+    for argv in (["plan", "x.json", "--rate", "0", "-o", "t.csv"], ["robots", "nonsense"],
+                 ["plan", "x.json", "--pass-through", "--rest-to-rest", "-o", "t.csv"]):
+        with pytest.raises(SystemExit) as done:
+            main(argv)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert done.value.code == 2 and len(err) == 1 and err[0].startswith("retarget: error: "), err
+
+
+def test_dash_output_keeps_the_data_clean_and_reports_go_to_stderr(tmp_path):
+    import json
+    import subprocess
+    import sys
+    score = tmp_path / "s.json"
+    write_score(Score(parts={"left_forearm": [Entry(0.0, 1.0, Symbol("left", "middle"))]}), score)
+    done = subprocess.run([sys.executable, "-m", "retarget", "decode", str(score), "--robot", "gesturebot", "-o", "-"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and json.loads(done.stdout)["robot"] == "gesturebot"
+    assert "same cell" in done.stderr
+    plan = subprocess.run([sys.executable, "-m", "retarget", "plan", str(score), "--robot", "gesturebot", "-o", "-"],
+                          capture_output=True, text=True, timeout=300)
+    assert plan.returncode == 0 and plan.stdout.startswith("time,") and "plan: " in plan.stderr
+
+
+def test_a_closed_pipe_ends_quietly(tmp_path):
+    import subprocess
+    import sys
+    done = subprocess.run(f"{sys.executable} -m retarget robots | head -c 10", shell=True, capture_output=True,
+                          text=True, timeout=300)
+    assert "Traceback" not in done.stderr
+
+
+def test_drafted_toml_quotes_keys_toml_would_split():
+    import tomllib
+
+    from retarget.robot_draft import draft_toml
+    text = draft_toml({"name": "x", "rest": {"joint_0.0": 0.47}, "limits": {"a b": {"velocity": 1.0}}})
+    assert tomllib.loads(text) == {"name": "x", "rest": {"joint_0.0": 0.47}, "limits": {"a b": {"velocity": 1.0}}}
+
+
+def test_batch_output_that_is_a_file_and_a_bad_scheduler_are_one_line_errors(tmp_path, capsys):
+    score = tmp_path / "s.json"
+    write_score(Score(parts={"left_forearm": [Entry(0.0, 1.0, Symbol("left", "middle"))]}), score)
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    assert "is not a folder" in one_line_error(capsys, ["batch", str(score), "--robots", "gesturebot", "-o", str(afile)])
+    assert "--scheduler" in one_line_error(capsys, ["batch", str(score), "--robots", "gesturebot", "-o",
+                                                    str(tmp_path / "out"), "--scheduler", "bogus"])
