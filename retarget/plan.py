@@ -179,12 +179,13 @@ class _RuckigChain:
         return float(out.duration)
 
     def within(self, allowed: float, duration: float, out: "ruckig.Trajectory") -> bool:
-        """Whether a segment takes at most `allowed` s and stays inside the position limits."""
+        """Whether a segment takes at most `allowed` s and stays inside the position limits (its extrema computed
+        from its phases: Ruckig's own `position_extrema` was seen to miss an undershoot of 0.12 rad in a segment
+        ending at a non-zero velocity)."""
         if duration > allowed + _EPS_T:
             return False
-        extrema = out.position_extrema
-        return all(lo - 1e-12 <= b.min and b.max <= hi + 1e-12
-                   for b, lo, hi in zip(extrema, self.lim.lower, self.lim.upper))
+        low, high = _extrema(*self.pieces(0.0, duration, out))
+        return bool(np.all(self.lim.lower - 1e-12 <= low) and np.all(high <= self.lim.upper + 1e-12))
 
     def pieces(self, start: float, duration: float, out: "ruckig.Trajectory") -> tuple[np.ndarray, np.ndarray]:
         """The segment's phases as (local phase starts [n, 8], coefficients [4, n, 8]); phase 7 holds the end state."""
@@ -198,8 +199,12 @@ class _RuckigChain:
         coeffs[3, :, :7] = [pr.j for pr in profiles]
         return bounds, coeffs
 
-    def run(self, wp: _Waypoints, pieces: _Pieces, t0: float) -> np.ndarray:
-        """Chain all spans; pass-through knots get the largest tried velocity that keeps time and limits."""
+    def run(self, wp: _Waypoints, pieces: _Pieces, t0: float) -> tuple[np.ndarray, int | None]:
+        """Chain all spans; pass-through knots get the largest tried velocity that keeps time and limits. Returns
+        the durations and the first span that leaves the position limits (None: none does). Only a span that
+        starts moving can: the stop it must make from the previous knot's pass-through velocity may overshoot
+        (Ruckig bounds velocity, acceleration and jerk, not position)."""
+        overshoot = None
         target = _knot_velocities(wp, self.lim)
         n_spans = len(wp.wanted)
         durations = np.zeros(n_spans)
@@ -231,6 +236,8 @@ class _RuckigChain:
                 ahead = self.solve(np.stack([q1, v_end, zero]), wp.q[s + 2], zero, wp.wanted[s + 1], self.probe)
                 if self.within(allowed_next, ahead, self.probe):
                     break
+            if overshoot is None and not self.within(np.inf, duration, self.traj):
+                overshoot = s
             bounds, coeffs = self.pieces(t, duration, self.traj)
             pieces.add(t, duration, bounds, coeffs)
             durations[s] = duration
@@ -239,7 +246,41 @@ class _RuckigChain:
             start = np.stack([np.clip(end[0], self.lim.lower, self.lim.upper),
                               np.clip(end[1], -self.lim.velocity, self.lim.velocity),
                               np.clip(end[2], -self.lim.acceleration, self.lim.acceleration)])
-        return durations
+        return durations, overshoot
+
+
+def _extrema(bounds: np.ndarray, coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint, the lowest and highest position over a segment's cubic phases (local phase starts [n, 8],
+    coefficients p, v, a, j [4, n, 8]): each phase's ends and the zeros of its velocity v + a t + j t^2 / 2 inside it."""
+    p, v, a, j = coeffs[:, :, :7]
+    length = np.diff(bounds, axis=1)                               # [n, 7]
+
+    def at(t: np.ndarray) -> np.ndarray:
+        return p + t * (v + t * (a / 2.0 + t * j / 6.0))
+
+    candidates = [p, at(length)]
+    disc = a * a - 2.0 * j * v
+    root = np.sqrt(np.maximum(disc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for t in ((-a + root) / j, (-a - root) / j, -v / a):
+            ok = np.isfinite(t) & (t > 0) & (t < length) & (disc >= 0)
+            candidates.append(np.where(ok, at(np.where(ok, t, 0.0)), p))
+    stacked = np.concatenate(candidates, axis=1)
+    return stacked.min(axis=1), stacked.max(axis=1)
+
+
+def _ruckig_within_positions(wp: _Waypoints, lim: JointLimits, t0: float) -> tuple[_Pieces, np.ndarray]:
+    """The Ruckig chain, with every passing knot whose velocity would carry the next span past a position limit
+    made a stop instead (and the chain planned again; at most once per knot, so the loop ends)."""
+    chain = _RuckigChain(lim)
+    while True:
+        pieces = _Pieces()
+        durations, overshoot = chain.run(wp, pieces, t0)
+        if overshoot is None or wp.stop[overshoot]:
+            return pieces, durations
+        logger.info("knot %d: passing through it would carry the next span past a position limit; stopping there",
+                    overshoot)
+        wp.stop[overshoot] = True
 
 
 def _polynomial_spans(wp: _Waypoints, lim: JointLimits, pieces: _Pieces, t0: float, method: str) -> np.ndarray:
@@ -386,7 +427,7 @@ def plan(keyposes: KeyPoses, limits: JointLimits, rate_hz: float = 100.0, method
         pieces.add(t0, 0.0, np.zeros((q.shape[1], 1)), np.stack([q[0][:, None], *np.zeros((3, q.shape[1], 1))]))
         durations = np.zeros(0)
     elif method == "ruckig":
-        durations = _RuckigChain(lim).run(wp, pieces, t0)
+        pieces, durations = _ruckig_within_positions(wp, lim, t0)
     else:
         durations = _polynomial_spans(wp, lim, pieces, t0, method)
     got = np.bincount(wp.segment, weights=durations, minlength=len(keyposes.times) - 1)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import ruckig
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from retarget.decode import KeyPoses
@@ -86,9 +86,10 @@ def assert_keyposes_reached(result, keyposes: KeyPoses, limits: JointLimits) -> 
         assert np.all(np.abs(traj.q[i] - keyposes.q[k]) <= jerk * tau ** 3 / 6 + RUCKIG_PRECISION)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2 ** 32 - 1), n=st.integers(1, 5), k=st.integers(1, 6),
        rate=st.sampled_from([50.0, 100.0, 250.0]), pass_through=st.booleans())
+@example(seed=14527, n=4, k=4, rate=50.0, pass_through=True)   # Ruckig's position_extrema missed an undershoot
 def test_ruckig_random_keyposes_within_all_limits(seed, n, k, rate, pass_through):
     keyposes, limits = random_case(seed, n, k)
     result = plan(keyposes, limits, rate_hz=rate, pass_through=pass_through)
