@@ -45,6 +45,8 @@ log = logging.getLogger(__name__)
 
 # joints that are not arm joints whatever the tree says: grippers and fingers (a gripper with one joint is no branch)
 NOT_ARM = re.compile(r"finger|gripper|thumb|knuckle|index|pinky|little|ring|claw|jaw|phalan|palm|grasp|hand$", re.I)
+# limbs whose joints are named as legs are no arms (a quadruped's front legs sit high and come in pairs)
+LEG = re.compile(r"hip|thigh|knee|calf|shin|ankle|foot|toe|leg", re.I)
 GAZE_DISTANCE = 0.15   # m in front of the head link, for a shoulder width of 0.35 m (scaled with it)
 GAZE_SNAP_DEG = 10.0   # a head-link axis this close to forward is taken as the face's axis
 REST_OUTWARD_DEG = 10.0   # the hanging arms' tilt away from the body (still place low), to keep clear of the hips
@@ -138,7 +140,8 @@ def _limbs(tree: _Tree) -> list[list[int]]:
 def _find_arms(tree: _Tree) -> tuple[dict[str, list[int]], str]:
     """side -> arm joints (shoulder first), and a note on how they were found."""
     m = tree.model
-    limbs = [run for run in _limbs(tree) if len(run) >= 3 and tree.reach(run[0]) >= 0.25 * tree.height]
+    limbs = [run for run in _limbs(tree) if len(run) >= 3 and tree.reach(run[0]) >= 0.25 * tree.height
+             and not any(LEG.search(m.names[j]) for j in run)]
     pairs = []
     for i, a in enumerate(limbs):
         for b in limbs[i + 1:]:

@@ -137,3 +137,10 @@ def test_a_changed_or_missing_toml_is_told(tmp_path, alex_toml, caplog):
     with pytest.raises(InputError, match="gone"):
         pipeline.remembered_robot(kp)
     assert np.allclose(kp.q[0], robot.rest)
+
+
+def test_a_quadruped_has_no_arms_to_draft(capsys):
+    """a1's front legs hang from the trunk in a pair like arms would; named as legs, they are not taken for arms."""
+    assert main(["robots", "new", "example-robot-data:a1_description/urdf/a1.urdf"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no arm found" in err[0]
