@@ -59,13 +59,16 @@ class PlanResult:
     key_times: np.ndarray
     guided: list[int] = field(default_factory=list)
     limiting: tuple[str, str] | None = None
+    method: str = "ruckig"
 
     def summary(self) -> str:
         """One line: the score's length, the trajectory's, the stretch and the limit that made it."""
         score = float(self.key_times[-1] - self.key_times[0]) - sum(g - w for _, w, g in self.stretches)
         got = float(self.trajectory.times[-1] - self.trajectory.times[0])
+        kept = {"ruckig": "every joint limit", "cubic": "the velocity and acceleration limits (a baseline: jerk "
+                "unbounded)", "linear": "the velocity limits (a baseline: acceleration and jerk unbounded)"}
         if not self.stretches or score <= 0:
-            return f"plan: {score:.2f} s score -> {got:.2f} s trajectory, within every joint limit"
+            return f"plan: {score:.2f} s score -> {got:.2f} s trajectory, within {kept[self.method]}"
         joint, limit = self.limiting or ("?", "limits")
         return (f"plan: {score:.2f} s score -> {got:.2f} s trajectory, +{100 * (got / score - 1):.0f} %, "
                 f"limited by {joint} {limit} ({len(self.stretches)} segment{'s' if len(self.stretches) > 1 else ''} "
@@ -445,7 +448,7 @@ def plan(keyposes: KeyPoses, limits: JointLimits, rate_hz: float = 100.0, method
     times = t0 + dt * np.arange(n_samples)
     qs, dqs, ddqs = pieces.sample(times)
     trajectory = Trajectory(list(keyposes.joint_names), times, np.clip(qs, lim.lower, lim.upper), dqs, ddqs)
-    return PlanResult(trajectory, stretches, key_times, guided, max(blame, key=blame.get) if blame else None)
+    return PlanResult(trajectory, stretches, key_times, guided, max(blame, key=blame.get) if blame else None, method)
 
 
 def _limiting(q0: np.ndarray, q1: np.ndarray, lim: JointLimits) -> tuple[str, str]:
