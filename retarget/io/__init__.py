@@ -94,5 +94,10 @@ def score_to_text(score: Score, fmt: str = "retarget") -> str:
 
 
 def write_score(score: Score, path: str | Path, fmt: str = "retarget") -> None:
-    """Write a score atomically in the given format."""
+    """Write a score atomically in the given format (every format is JSON: a file output must end in .json,
+    so that `-o score.svg` is refused rather than filled with JSON; "-" and devices take it as it is)."""
+    target = Path(path)
+    if str(path) != "-" and target.suffix.lower() != ".json" and not (target.exists() and not target.is_file()):
+        raise InputError(f"a score is JSON in every format: the output must end in .json, not "
+                         f"'{target.suffix or target.name}'", path=path)
     atomic_write_text(path, score_to_text(score, fmt))
