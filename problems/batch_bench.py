@@ -8,7 +8,7 @@ serial time per take); memory per worker (resident set after the run); and the s
 estimated from the time per task and what the client spends per finished take (recording it in the index),
 which a single client does one take at a time: past compute / client time workers wait for the client.
 
-    /work/venv/bin/python problems/batch_bench.py [--robots gesturebot,g1] [--noise 2,6] [--seeds 0,1]
+    python problems/batch_bench.py [--robots gesturebot,g1] [--noise 2,6] [--seeds 0,1]
     retarget bench batch_bench [same options]
 """
 

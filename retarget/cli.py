@@ -368,11 +368,7 @@ def _cmd_stream(args) -> int:
     rig = load_servo_robot(args.robot, args.protocol, args.baud, source=None if args.robot else args.input)
     # a bare servo rig has no model: a score is then refused by loading its TOML as one, which says why
     robot = rig.model if rig.model is not None else rig.source
-    traj = run(args.input, robot, plan_options={"rate_hz": args.rate}).trajectory
-    name = rig.model.name if rig.model is not None else rig.source.stem
-    if traj.robot is not None and traj.robot != name and not args.by_joint_names:
-        raise InputError(f"the trajectory was planned for robot '{traj.robot}', not '{name}' "
-                         "(--by-joint-names streams the joints they share)", path=args.input)
+    traj = run(args.input, robot, plan_options={"rate_hz": args.rate}, by_joint_names=args.by_joint_names).trajectory
     servo_map, limits = rig.servo_map, rig.limits
     if args.dry_run:
         print(session.dry_run(traj, servo_map, limits, args.rate))

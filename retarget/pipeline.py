@@ -156,11 +156,14 @@ def to_trajectory(keyposes: KeyPoses, robot: RobotModel, rate_hz: float = DEFAUL
 
 
 def run(source: str | Path | Stage, robot: RobotRef = None, upto: str = "trajectory", *,
-        observe_method: str = "paper", decode_options: dict | None = None, plan_options: dict | None = None) -> Stages:
+        observe_method: str = "paper", decode_options: dict | None = None, plan_options: dict | None = None,
+        by_joint_names: bool = False) -> Stages:
     """Every stage from `source` (a value or a file, see `load_input`) to `upto` (one of STAGES).
 
     The robot is loaded only when a stage needs it: to decode, and to plan (key poses read from a file default
-    to the robot they were decoded for, and are refused for another). `plan_options` go to `to_trajectory`.
+    to the robot they were decoded for, and are refused for another). A trajectory that records the robot it was
+    planned for is refused for another robot unless `by_joint_names` (its joints are then matched by name).
+    `plan_options` go to `to_trajectory`.
     """
     if upto not in STAGES:
         raise ValueError(f"unknown stage {upto!r} (one of {', '.join(STAGES)})")
@@ -180,6 +183,12 @@ def run(source: str | Path | Stage, robot: RobotRef = None, upto: str = "traject
         stages.keyposes = to_keyposes(stages.score, stages.robot, **(decode_options or {}))
     elif start == "keyposes" and last >= STAGES.index("trajectory"):
         stages.robot = _robot_of(stages.keyposes, stages.robot or robot, path)
+    elif start == "trajectory" and robot is not None and value.robot is not None and not by_joint_names:
+        name = robot.name if isinstance(robot, RobotModel) else (Path(robot).stem if str(robot).endswith(".toml")
+                                                                  else str(robot))
+        if value.robot != name:
+            raise InputError(f"the trajectory was planned for robot '{value.robot}', not '{name}' "
+                             "(--by-joint-names streams the joints they share)", path=path)
     if stages.keyposes is not None and last >= STAGES.index("trajectory"):
         stages.plan = to_trajectory(stages.keyposes, stages.robot, **(plan_options or {}))
         stages.trajectory = stages.plan.trajectory

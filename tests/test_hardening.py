@@ -256,11 +256,19 @@ def test_dash_output_keeps_the_data_clean_and_reports_go_to_stderr(tmp_path):
 
 
 def test_a_closed_pipe_ends_quietly(tmp_path):
+    """A reader that stops after one byte (`| head -c 1`) of a capture far larger than a pipe's buffer: the CLI
+    exits 141 (SIGPIPE's status) with nothing on stderr."""
     import subprocess
     import sys
-    done = subprocess.run(f"{sys.executable} -m retarget robots | head -c 10", shell=True, capture_output=True,
-                          text=True, timeout=300)
-    assert "Traceback" not in done.stderr
+    score = tmp_path / "long.json"
+    write_score(Score(parts={"left_forearm": [Entry(0.0, 0.0, Symbol("place", "low")),
+                                              Entry(1.0, 40.0, Symbol("left", "high"))]}), score)
+    proc = subprocess.Popen([sys.executable, "-m", "retarget", "synth", str(score), "-o", "-"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout.read(1)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=300) == 141 and err == "", err
 
 
 def test_drafted_toml_quotes_keys_toml_would_split():

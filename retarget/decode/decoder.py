@@ -214,15 +214,14 @@ def decode(score: Score, robot: RobotModel, *, q0: np.ndarray | None = None, ext
     skipped = sorted(p for p in score.parts if p in SEGMENTS and p not in robot.parts and score.parts[p])
     if skipped:
         log.warning("%s has no %s: those columns are skipped", robot.name, ", ".join(skipped))
-    if score.parts.get("torso") and any(e.rotation_deg for e in score.parts["torso"]) and decoder.yaw_index is None:
+    rotations = [e.rotation_deg for e in score.parts.get("torso", []) if e.rotation_deg is not None]
+    turns = decoder.yaw_index is not None and bool(rotations)   # the robot reports (and performs) the torso
+    if any(rotations) and decoder.yaw_index is None:
         log.warning("%s has no torso yaw joint: torso rotation is skipped", robot.name)
-    performed = [p for p in robot.parts if score.parts.get(p)]
-    turned = decoder.yaw_index is not None and any(e.rotation_deg for e in score.parts.get("torso", []))
-    if not performed and not turned:
+    if not any(score.parts.get(p) for p in robot.parts) and not (turns and any(rotations)):
         log.warning("%s performs none of this score's columns (%s): every key pose is the rest pose, nothing will "
                     "move", robot.name, ", ".join(sorted(p for p in score.parts if score.parts[p])) or "none")
     q = robot.rest.copy() if q0 is None else np.asarray(q0, dtype=float)
-    turns = decoder.yaw_index is not None and any(e.rotation_deg is not None for e in score.parts.get("torso", []))
     times, poses, reports, converged, moving, clamped = [], [], [], [], [], []
     for t in score.times():
         target = targets_at(score, robot.parts, t, in_between=in_between)
